@@ -1,0 +1,54 @@
+# Two commands on a fresh machine of this project's kind (Debian 12, root):
+#   make run    installs what is missing, then solves jobs/scenes/normal.toml on 2 ranks
+#   make test   installs what is missing, then runs the whole test suite (MPI tests on 2 ranks)
+# A second call skips what is already there.  On a cluster, see README.md ("On a cluster").
+
+SYSTEM_PYTHON ?= /usr/bin/python3
+VENV          ?= .venv
+PY            := $(VENV)/bin/python
+NP            ?= 2
+DEBIAN_PACKAGES := python3-petsc4py python3-mpi4py python3-h5py-mpi python3-numpy \
+                   python3-matplotlib python3-scipy python3-pytest python3-hypothesis \
+                   python3-venv openmpi-bin
+# Open MPI refuses root without these; CI runs as root.
+export OMPI_ALLOW_RUN_AS_ROOT := 1
+export OMPI_ALLOW_RUN_AS_ROOT_CONFIRM := 1
+export OMPI_MCA_rmaps_base_oversubscribe := 1
+export OMP_NUM_THREADS := 1
+MPIRUN ?= mpirun -n $(NP)
+
+.PHONY: run test setup system paper clean
+run: setup
+	@mkdir -p runs
+	$(MPIRUN) $(VENV)/bin/fcm-run jobs/scenes/normal.toml -o runs/normal.h5 --overwrite
+
+test: setup
+	$(PY) -m pytest -q tests
+
+setup: $(VENV)/.installed
+
+system: $(VENV)/.system
+
+# The PETSc/MPI/HDF5 stack from Debian (see ../shared/docs/environment.md): seconds, no build.
+$(VENV)/.system:
+	@if ! dpkg -s $(DEBIAN_PACKAGES) >/dev/null 2>&1; then \
+	  echo "installing the Debian PETSc/MPI/HDF5 stack"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $(DEBIAN_PACKAGES) >/dev/null; \
+	fi
+	@test -d $(VENV) || $(SYSTEM_PYTHON) -m venv --system-site-packages $(VENV)
+	@# Debian's petsc4py is found through PETSC_DIR; point the venv at it once, here.
+	@dir=$$(ls -d /usr/lib/petscdir/petsc*/*-real/lib/python3/dist-packages 2>/dev/null | tail -n 1); \
+	  test -n "$$dir" || { echo "no Debian petsc4py found under /usr/lib/petscdir"; exit 1; }; \
+	  site=$$($(PY) -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])'); \
+	  echo "$$dir" > "$$site/debian-petsc4py.pth"
+	@touch $@
+
+# The project itself, editable, resolving nothing from PyPI (that would shadow Debian's
+# parallel h5py and numpy 1.24 ABI).
+$(VENV)/.installed: $(VENV)/.system pyproject.toml
+	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
+	$(PY) -c 'import petsc4py, mpi4py, h5py, numpy; petsc4py.init([]); from petsc4py import PETSc; print("PETSc", PETSc.Sys.getVersion(), "h5py", h5py.version.version)'
+	@touch $@
+
+clean:
+	rm -rf runs

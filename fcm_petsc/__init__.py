@@ -1,0 +1,14 @@
+"""fcm-petsc: stress in static granular matter with the six-direction Force Chain Model.
+
+The solver modules import petsc4py, which must be initialised first; :func:`run` imports
+them on first use, so ``import fcm_petsc`` stays cheap and never initialises PETSc.
+"""
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+
+def run(*args, **kwargs):
+    """Solve a scene and write its files: see :func:`fcm_petsc.runner.run`."""
+    from .runner import run as _run
+    return _run(*args, **kwargs)

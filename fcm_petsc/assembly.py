@@ -1,0 +1,143 @@
+"""Residual and Jacobian of the lattice scheme, whole-array numpy on local arrays.
+
+Every upstream point ``r - h n_k`` of a node ``r`` is a lattice node ``u``, so transport
+along each chain is exact and only the source is integrated, by the trapezoidal rule
+(second order, no cross-wind diffusion).  Row ``k`` of node ``r`` is
+
+    F_k(r) = (U_k(r) - U_k(u)) / h - ½ [S_k(U(r)) + S_k(U(u))]      (upstream node inside)
+    F_k(r) = (U_k(r) - inflow_k) / h                               (enters through bottom / side)
+    F_k(r) = (U_k(r) + γ U_m(r) - b_k(x)) / h                      (k = 4, 5 on the surface)
+
+(surface rows: see :mod:`fcm_petsc.problem`).  Every row is scaled by ``1/h`` so the
+operator's rows have one scale on every level of a multigrid hierarchy.  The Jacobian is
+preallocated exactly, with the sparsity of the scene's effects.
+"""
+from __future__ import annotations
+
+import numpy as np
+from petsc4py import PETSc
+
+from .lattice import Lattice
+from .model import NDIR
+from .problem import SURFACE_CHAINS, SURFACE_PARTNER, Problem
+
+
+class Discretisation:
+    """The scheme of the module docstring for one ``problem`` on one ``lattice``."""
+
+    def __init__(self, lattice: Lattice, problem: Problem):
+        self.lattice, self.problem = lattice, problem
+        L = lattice
+        self.surface_rows = {k: np.flatnonzero(L.surface) for k in SURFACE_CHAINS}
+        inflow = {k: ~L.interior[k] for k in range(NDIR)}
+        for k in SURFACE_CHAINS:
+            inflow[k] &= ~L.surface
+        self.inflow_rows = {k: np.flatnonzero(inflow[k]) for k in range(NDIR)}
+        self.interior_rows = {k: np.flatnonzero(L.interior[k]) for k in range(NDIR)}
+        x_surface = (np.arange(L.nx)) * L.h           # row 0 is unshifted
+        period = L.nx * L.h if L.periodic else None
+        rhs = problem.surface_rhs(x_surface, L.h, period)
+        cols = L.cols[L.surface]
+        self.surface_rhs = {k: rhs[k][cols] for k in SURFACE_CHAINS}
+        self._build_pattern()
+
+    # -- residual ------------------------------------------------------------------------
+    def residual(self, U: np.ndarray) -> np.ndarray:
+        """``F`` of shape ``(n_owned, 6)`` from the ghosted node array ``U`` ``(n_local, 6)``."""
+        L, h, pb = self.lattice, self.lattice.h, self.problem
+        S = pb.source(U)
+        own = L.owned
+        F = np.empty((own.size, NDIR))
+        for k in range(NDIR):
+            up = L.upstream[k]
+            F[:, k] = (U[own, k] - U[up, k]) / h - 0.5 * (S[own, k] + S[up, k])
+            rows = self.inflow_rows[k]
+            F[rows, k] = (U[own[rows], k] - pb.inflow_state[k]) / h
+        gamma = pb.surface_coupling
+        for k in SURFACE_CHAINS:
+            rows = self.surface_rows[k]
+            m = SURFACE_PARTNER[k]
+            F[rows, k] = (U[own[rows], k] + gamma * U[own[rows], m] - self.surface_rhs[k]) / h
+        return F
+
+    # -- Jacobian ------------------------------------------------------------------------
+    def _build_pattern(self) -> None:
+        """Row/column global indices of every Jacobian entry, padded to one width with -1."""
+        L, pb = self.lattice, self.problem
+        offsets = pb.coupled_offsets()
+        width = 2 * len(offsets)
+        own = L.owned
+        rows, cols = [], []
+        for k in range(NDIR):
+            r = self.interior_rows[k]
+            m = [(k + o) % NDIR for o in offsets]
+            c_here = L.global_dof(own[r][:, None], np.array(m)[None, :])
+            c_up = L.global_dof(L.upstream[k][r][:, None], np.array(m)[None, :])
+            rows.append(L.global_dof(own[r], k))
+            cols.append(np.hstack([c_here, c_up]))
+            r = self.inflow_rows[k]
+            rows.append(L.global_dof(own[r], k))
+            cols.append(_pad(L.global_dof(own[r], k)[:, None], width))
+        for k in SURFACE_CHAINS:
+            r = self.surface_rows[k]
+            c = [L.global_dof(own[r], k)]
+            if pb.surface_coupling:
+                c.append(L.global_dof(own[r], SURFACE_PARTNER[k]))
+            rows.append(L.global_dof(own[r], k))
+            cols.append(_pad(np.stack(c, axis=1), width))
+        self._rows = np.concatenate(rows).astype(PETSc.IntType)
+        self._cols = np.concatenate(cols).astype(PETSc.IntType)
+        self._offsets = offsets
+
+    def create_matrix(self) -> PETSc.Mat:
+        """An AIJ matrix preallocated exactly for this Jacobian."""
+        L = self.lattice
+        n = L.n_owned * NDIR
+        rstart = L.dof_range[0]
+        valid = self._cols >= 0
+        local = (self._cols >= rstart) & (self._cols < rstart + n)
+        r = self._rows - rstart
+        d_nnz = np.bincount(r, weights=(valid & local).sum(axis=1), minlength=n)
+        o_nnz = np.bincount(r, weights=(valid & ~local).sum(axis=1), minlength=n)
+        A = PETSc.Mat().createAIJ(size=((n, None), (n, None)), nnz=(d_nnz.astype(PETSc.IntType), o_nnz.astype(PETSc.IntType)),
+                                  comm=L.da.getComm())
+        A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+        A.setOption(PETSc.Mat.Option.IGNORE_ZERO_ENTRIES, False)
+        return A
+
+    def jacobian_values(self, U: np.ndarray) -> np.ndarray:
+        """Entries matching the pattern of :meth:`_build_pattern`, for state ``U``."""
+        L, h, pb = self.lattice, self.lattice.h, self.problem
+        A = pb.source_jacobian(U)
+        own = L.owned
+        width = 2 * len(self._offsets)
+        vals = []
+        for k in range(NDIR):
+            r = self.interior_rows[k]
+            m = np.array([(k + o) % NDIR for o in self._offsets])
+            delta = (m == k) / h
+            v_here = delta[None, :] - 0.5 * A[own[r], k][:, m]
+            v_up = -delta[None, :] - 0.5 * A[L.upstream[k][r], k][:, m]
+            vals.append(np.hstack([v_here, v_up]))
+            vals.append(_pad(np.full((self.inflow_rows[k].size, 1), 1.0 / h), width, 0.0))
+        for k in SURFACE_CHAINS:
+            n = self.surface_rows[k].size
+            v = [np.full(n, 1.0 / h)]
+            if pb.surface_coupling:
+                v.append(np.full(n, pb.surface_coupling / h))
+            vals.append(_pad(np.stack(v, axis=1), width, 0.0))
+        return np.concatenate(vals)
+
+    def assemble_jacobian(self, U: np.ndarray, A: PETSc.Mat) -> None:
+        """Assemble the Jacobian at ghosted state ``U`` into ``A`` (pattern of create_matrix)."""
+        V = self.jacobian_values(U)
+        A.zeroEntries()
+        A.setValuesRCV(self._rows[:, None], self._cols, V[:, None, :])
+        A.assemble()
+
+
+def _pad(a: np.ndarray, width: int, fill: float = -1) -> np.ndarray:
+    """Pad the columns of ``a`` to ``width`` with ``fill`` (-1: an index PETSc ignores)."""
+    out = np.full((a.shape[0], width), fill, dtype=a.dtype if fill == -1 else float)
+    out[:, :a.shape[1]] = a
+    return out

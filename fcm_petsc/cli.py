@@ -1,0 +1,138 @@
+"""``fcm-run SCENE.toml [-o FILE] [--overwrite] [PETSc options...]``.
+
+The program's own flags are taken out of the argument list; everything else goes to
+``petsc4py.init`` (this is the only place PETSc is initialised), so ``-snes_monitor``,
+``-ksp_type``, ``-pc_type``, ``-log_view`` and every other PETSc option work.
+
+Exit status: 0 converged and physical; 2 bad scene or usage (nothing written); 3 converged
+but some density is negative beyond round-off (file kept, ``physical = false``); 4 not
+converged (no file); 5 output could not be written.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+USAGE = "fcm-run SCENE.toml [-o FILE] [--overwrite] [PETSc options...]"
+OWN_WITH_VALUE = ("-o", "--output")
+OWN_FLAGS = ("--overwrite", "-h", "--help", "--version")
+
+
+def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
+    """Separate this program's arguments from PETSc's.
+
+    The scene is the first bare word before any PETSc option (or else the first word
+    ending in ``.toml``); a PETSc option takes the next word as its value unless that word
+    starts with ``-``.
+    """
+    own, petsc = [], []
+    scene_seen = False
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        if a in OWN_WITH_VALUE:
+            own += argv[i:i + 2]
+            i += 2
+        elif a in OWN_FLAGS or a.startswith("--output="):
+            own.append(a)
+            i += 1
+        elif a.startswith("-") and len(a) > 1:
+            petsc.append(a)
+            if i + 1 < len(argv) and not argv[i + 1].startswith("-") and not (
+                    not scene_seen and argv[i + 1].endswith(".toml")):
+                petsc.append(argv[i + 1])
+                i += 1
+            i += 1
+        else:
+            if not scene_seen:
+                scene_seen = True
+            own.append(a)
+            i += 1
+    return own, petsc
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="fcm-run", usage=USAGE,
+        description="Solve a force chain model scene with PETSc and write HDF5 output. "
+                    "Unrecognised options go to PETSc's options database.")
+    p.add_argument("scene", help="scene file (TOML)")
+    p.add_argument("-o", "--output", help="output HDF5 file (default: the scene's [output] file)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    p.add_argument("--version", action="version", version=_version())
+    return p
+
+
+def _version() -> str:
+    from . import __version__
+    return f"fcm-run {__version__}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    own, petsc_args = split_arguments(argv)
+    args = parser().parse_args(own)     # exits 2 with a usage line on bad usage
+
+    import petsc4py
+    petsc4py.init([sys.argv[0]] + petsc_args)
+    from petsc4py import PETSc
+
+    from .output import OutputError
+    from .runner import EXIT_NOT_CONVERGED, EXIT_UNPHYSICAL, run
+    from .scene import SceneError
+    from .solver import SolveError
+
+    comm = PETSc.COMM_WORLD
+    status = 0
+    try:
+        result = run(args.scene, args.output, overwrite=args.overwrite, comm=comm)
+        warn_unused(petsc_args, result.scene.solver)
+        if result.status == EXIT_UNPHYSICAL:
+            _error(f"{result.diagnostics.message()}; kept {result.path} with physical = false")
+        status = result.status
+    except SceneError as exc:
+        _error(str(exc))
+        status = 2
+    except OutputError as exc:
+        _error(str(exc))
+        status = exc.status
+    except SolveError as exc:
+        _error(f"{args.scene}: {exc}; no output written")
+        status = EXIT_NOT_CONVERGED
+    except PETSc.Error as exc:
+        _error(f"{args.scene}: PETSc error {exc.ierr} (see PETSc's message above); "
+               "no output written")
+        status = EXIT_NOT_CONVERGED
+    except Exception as exc:  # a bug on one rank must end the job, not hang it
+        sys.stderr.write(f"fcm-run: internal error on rank {comm.getRank()}: "
+                         f"{type(exc).__name__}: {exc}\n")
+        sys.stderr.flush()
+        if comm.getSize() > 1:
+            comm.tompi4py().Abort(1)
+        raise
+    return status
+
+
+def warn_unused(petsc_args: list[str], scene_options: dict[str, str]) -> None:
+    """Warn (rank 0) about options the user gave that no PETSc object used."""
+    from petsc4py import PETSc
+
+    from .options import unused_options
+    given = {a.lstrip("-") for a in petsc_args if a.startswith("-")} | set(scene_options)
+    unused = unused_options()
+    if unused is None:
+        return
+    for name in sorted(given & set(unused)):
+        PETSc.Sys.Print(f"fcm-run: warning: option -{name} was not used by any PETSc object "
+                        "(a typo?)", comm=PETSc.COMM_WORLD)
+
+
+def _error(message: str) -> None:
+    from petsc4py import PETSc
+    if PETSc.COMM_WORLD.getRank() == 0:
+        sys.stderr.write(f"fcm-run: error: {message}\n")
+        sys.stderr.flush()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

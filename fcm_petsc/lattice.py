@@ -1,0 +1,124 @@
+"""The distributed triangular lattice: the one serial/parallel seam of fcm-petsc.
+
+A :class:`Lattice` owns a 2-D DMDA (x fastest, dof 6, box stencil of width 1) holding the
+rows of the triangular lattice of :mod:`fcm_petsc.geometry`, and precomputes, once, every
+index array the residual, the Jacobian, the multigrid transfers and the output need:
+owned nodes, their upstream nodes along each chain direction (as local ghosted indices),
+which rows are boundary rows, and the local-to-global maps.  Nothing outside this module
+asks how many ranks there are.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from petsc4py import PETSc
+
+from . import geometry
+from .model import NDIR
+
+
+@dataclass(frozen=True)
+class Block:
+    """This rank's owned block: rows ``ys:ye`` and columns ``xs:xe`` (global indices)."""
+    xs: int
+    xe: int
+    ys: int
+    ye: int
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.ye - self.ys, self.xe - self.xs
+
+
+class Lattice:
+    """A triangular lattice of ``nz`` rows by ``nx`` nodes with spacing ``h``, distributed.
+
+    ``ownership`` optionally fixes the DMDA ownership ranges ``(lx, ly)`` (used to keep a
+    multigrid hierarchy aligned across levels).
+    """
+
+    def __init__(self, nz: int, nx: int, spacing: float, periodic: bool,
+                 comm: PETSc.Comm, ownership: tuple[list[int], list[int]] | None = None):
+        self.nz, self.nx, self.h, self.periodic = nz, nx, float(spacing), periodic
+        btype = PETSc.DM.BoundaryType
+        da = PETSc.DMDA().create(
+            dim=2, dof=NDIR, sizes=(nx, nz),
+            boundary_type=(btype.PERIODIC if periodic else btype.NONE, btype.NONE),
+            stencil_type=PETSc.DMDA.StencilType.BOX, stencil_width=1,
+            ownership_ranges=ownership, comm=comm, setup=False)
+        da.setUp()
+        for k in range(NDIR):
+            da.setFieldName(k, f"P{k}")
+        self.da = da
+        (xs, xe), (ys, ye) = da.getRanges()
+        (gxs, gxe), (gys, gye) = da.getGhostRanges()
+        self.block = Block(xs, xe, ys, ye)
+        self.ghost = Block(gxs, gxe, gys, gye)
+        self.lgmap = da.getLGMap().getIndices()
+        probe = da.createGlobalVec()
+        self.dof_range = probe.getOwnershipRange()
+        probe.destroy()
+
+        J, I = np.meshgrid(np.arange(ys, ye), np.arange(xs, xe), indexing="ij")
+        self.rows, self.cols = J.ravel(), I.ravel()
+        self.owned = self.local_index(self.rows, self.cols)
+        parity = self.rows % 2
+        self.upstream = np.empty((NDIR, self.owned.size), dtype=np.int64)
+        self.interior = np.empty((NDIR, self.owned.size), dtype=bool)
+        for k in range(NDIR):
+            dj, di = geometry.upstream_offsets(k, parity)
+            uj, ui = self.rows + dj, self.cols + di
+            inside = (uj >= 0) & (uj < nz)
+            if not periodic:
+                inside &= (ui >= 0) & (ui < nx)
+            self.interior[k] = inside
+            self.upstream[k] = np.where(inside, self.local_index(uj, ui),
+                                        self.owned)
+        self.surface = self.rows == 0
+
+    # -- indices -------------------------------------------------------------------------
+    def local_index(self, j: np.ndarray, i: np.ndarray) -> np.ndarray:
+        """Flat ghosted-local node index of global node ``(j, i)`` (must lie in the ghost region)."""
+        g = self.ghost
+        return (np.asarray(j) - g.ys) * (g.xe - g.xs) + (np.asarray(i) - g.xs)
+
+    def global_dof(self, local_node: np.ndarray, k: np.ndarray | int) -> np.ndarray:
+        """Global (PETSc-ordered) index of dof ``k`` at ghosted-local node ``local_node``."""
+        return self.lgmap[np.asarray(local_node) * NDIR + k]
+
+    @property
+    def n_owned(self) -> int:
+        return self.owned.size
+
+    @property
+    def unknowns(self) -> int:
+        return NDIR * self.nx * self.nz
+
+    def ownership_ranges(self) -> tuple[list[int], list[int]]:
+        """Number of nodes each rank owns along x and along z."""
+        lx, ly = self.da.getOwnershipRanges()
+        return list(lx), list(ly)
+
+    # -- arrays --------------------------------------------------------------------------
+    def owned_coordinates(self) -> tuple[np.ndarray, np.ndarray]:
+        """``x, z`` of the owned nodes, each of shape ``block.shape``."""
+        b = self.block
+        return geometry.node_coordinates(self.nz, self.nx, self.h,
+                                         slice(b.ys, b.ye), slice(b.xs, b.xe))
+
+    def ghosted_array(self, local_vec: PETSc.Vec) -> np.ndarray:
+        """View of a local (ghosted) vector as ``(n_ghosted_nodes, 6)``."""
+        return local_vec.getArray(readonly=True).reshape(-1, NDIR)
+
+    def owned_array(self, global_vec: PETSc.Vec, readonly: bool = True) -> np.ndarray:
+        """View of a global vector's owned part as ``(ny_owned, nx_owned, 6)``."""
+        return global_vec.getArray(readonly=readonly).reshape(self.block.shape + (NDIR,))
+
+    def to_local(self, global_vec: PETSc.Vec, local_vec: PETSc.Vec) -> np.ndarray:
+        """Scatter ``global_vec`` into ``local_vec`` (ghosts filled) and return its node view."""
+        self.da.globalToLocal(global_vec, local_vec, addv=PETSc.InsertMode.INSERT_VALUES)
+        return self.ghosted_array(local_vec)
+
+    def destroy(self) -> None:
+        self.da.destroy()

@@ -1,0 +1,86 @@
+"""The six-direction force chain model: directions, source terms, stress.
+
+Pure numpy, no PETSc.  Conventions are those of ``docs/model.md``:
+
+* chain ``k = 0..5`` travels along ``n_k = (cos θ_k, -sin θ_k)`` in the (x, z) frame with
+  ``θ_k = k·60°`` and ``z`` the depth below the free surface (positive downwards);
+* lengths are in units of the splitting mean free path λ;
+* ``S_k = -P_k + P_{k+1} + P_{k-1} + φ0 [P_{k+1} P_{k-1} - P_k (P_{k+2} + P_{k-2})]``,
+  indices mod 6, the bracket present only when merging is on;
+* ``σ_ab = Σ_k n_ka n_kb P_k`` (compression positive, units with a·D·f* = 1).
+
+Every function takes densities with the six directions on the last axis.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+NDIR = 6
+THETA = np.arange(NDIR) * np.pi / 3.0
+#: (6, 2) array of unit vectors (n_x, n_z), z pointing down.
+DIRECTIONS = np.stack([np.cos(THETA), -np.sin(THETA)], axis=1)
+DIRECTIONS[np.abs(DIRECTIONS) < 1e-15] = 0.0
+
+
+def _shift(P: np.ndarray, s: int) -> np.ndarray:
+    """``out[..., k] = P[..., (k + s) mod 6]``."""
+    return np.roll(P, -s, axis=-1)
+
+
+def source(P: np.ndarray, merge_weight: float, merging: bool) -> np.ndarray:
+    """Source terms ``S_k(P)`` (splitting, plus merging when ``merging``)."""
+    Pp1, Pm1 = _shift(P, 1), _shift(P, -1)
+    S = -P + Pp1 + Pm1
+    if merging:
+        S = S + merge_weight * (Pp1 * Pm1 - P * (_shift(P, 2) + _shift(P, -2)))
+    return S
+
+
+def source_jacobian(P: np.ndarray, merge_weight: float, merging: bool) -> np.ndarray:
+    """``A[..., k, m] = dS_k / dP_m`` at ``P``; shape ``P.shape + (6,)``."""
+    P = np.asarray(P, dtype=float)
+    A = np.zeros(P.shape + (NDIR,))
+    k = np.arange(NDIR)
+    A[..., k, k] = -1.0
+    A[..., k, (k + 1) % NDIR] = 1.0
+    A[..., k, (k - 1) % NDIR] = 1.0
+    if merging:
+        phi = merge_weight
+        A[..., k, k] -= phi * (_shift(P, 2) + _shift(P, -2))
+        A[..., k, (k + 1) % NDIR] += phi * _shift(P, -1)
+        A[..., k, (k - 1) % NDIR] += phi * _shift(P, 1)
+        A[..., k, (k + 2) % NDIR] -= phi * P
+        A[..., k, (k - 2) % NDIR] -= phi * P
+    return A
+
+
+def stress(P: np.ndarray) -> dict[str, np.ndarray]:
+    """Stress components ``{"xx", "xz", "zz"}`` of densities ``P`` (last axis 6)."""
+    nx, nz = DIRECTIONS[:, 0], DIRECTIONS[:, 1]
+    return {"xx": P @ (nx * nx), "xz": P @ (nx * nz), "zz": P @ (nz * nz)}
+
+
+def isotropic_background(merge_weight: float) -> np.ndarray:
+    """The isotropic uniform state ``P_k = 1/φ0`` (a solution only with merging)."""
+    return np.full(NDIR, 1.0 / merge_weight)
+
+
+def family_background(family: str, q: float) -> np.ndarray:
+    """Anisotropic uniform states of the paper (solutions for φ0 = 1 only).
+
+    ``A = {q, q², q, 1/q, 1/q², 1/q}`` (mirror-symmetric about the 60° line) and
+    ``B = {1, q, q, 1, 1/q, 1/q}`` (mirror-symmetric about the vertical).
+    """
+    if family == "A":
+        return np.array([q, q * q, q, 1 / q, 1 / (q * q), 1 / q], dtype=float)
+    if family == "B":
+        return np.array([1.0, q, q, 1.0, 1 / q, 1 / q], dtype=float)
+    raise ValueError(f"unknown background family {family!r} (expected 'A' or 'B')")
+
+
+def is_uniform_solution(P: np.ndarray, merge_weight: float, merging: bool,
+                        tol: float = 1e-9) -> bool:
+    """True when ``S(P) = 0`` to ``tol`` relative to ``max(1, max P)``."""
+    P = np.asarray(P, dtype=float)
+    scale = max(1.0, float(np.max(np.abs(P)))) ** 2
+    return bool(np.max(np.abs(source(P, merge_weight, merging))) <= tol * scale)

@@ -1,0 +1,185 @@
+"""Geometric multigrid on the triangular-lattice hierarchy, for PCMG.
+
+Coarsening a triangular lattice by two gives a triangular lattice again: coarse row ``J``
+is fine row ``2J`` and coarse node ``I`` of it is fine node ``2I + (J mod 2)`` (so coarse
+rows keep alternating their shift, which a DMDA's own coarsening would not).  Every other
+fine node is the midpoint of exactly one coarse-lattice edge.  Hence
+
+* interpolation ``P``: weight 1 from a coinciding coarse node, ½ + ½ from the ends of the
+  coarse edge a fine node bisects (the same for all six chains);
+* restriction ``R = Pᵀ/4`` (each coarse node collects total weight 4 from the interior);
+* coarse operators: the scheme rediscretised on the coarse lattice at the restricted state
+  while the coarse spacing is at most ``-fcm_mg_rediscretize_spacing`` (default 0.5 λ,
+  where the trapezoidal transport scheme still resolves the mean free path), and the
+  Galerkin product ``R A P`` below that.
+
+Coarse lattices cover the fine one (a coarse lattice may reach up to one coarse spacing
+past the fine domain's right side and bottom), and their ownership ranges are derived from
+the fine ones so that each rank's interpolation stencil lies in its ghost region.
+"""
+from __future__ import annotations
+
+import numpy as np
+from petsc4py import PETSc
+
+from .assembly import Discretisation
+from .lattice import Lattice
+from .model import NDIR
+
+
+def coarse_lattice(fine: Lattice, min_owned: int = 3) -> Lattice | None:
+    """The lattice of spacing ``2h`` covering ``fine``, or None where it cannot coarsen."""
+    if fine.periodic:
+        if fine.nx % 2:
+            return None
+        nx = fine.nx // 2
+    else:
+        nx = fine.nx // 2 + 1          # ceil((nx - 1)/2) + 1
+    nz = fine.nz // 2 + 1
+    lx, ly = fine.ownership_ranges()
+    lxc, lyc = _coarse_counts(lx, nx), _coarse_counts(ly, nz)
+    if min(lxc) < min_owned or min(lyc) < min_owned or nx < 4 or nz < 3:
+        return None
+    return Lattice(nz, nx, 2.0 * fine.h, fine.periodic, fine.da.getComm(), (lxc, lyc))
+
+
+def _coarse_counts(fine_counts: list[int], n_coarse: int) -> list[int]:
+    starts = np.concatenate([[0], np.cumsum(fine_counts)[:-1]])
+    cstarts = np.concatenate([-(-starts // 2), [n_coarse]])
+    cstarts[0] = 0
+    return [int(c) for c in np.diff(cstarts)]
+
+
+def interpolation(coarse: Lattice, fine: Lattice) -> PETSc.Mat:
+    """The lattice interpolation ``P`` (fine × coarse, all six chains) of the module docstring."""
+    j, i = fine.rows, fine.cols
+    J = j // 2
+    even = j % 2 == 0
+    s = J % 2
+    # even fine rows: on coarse row J, coinciding node or midpoint of a horizontal edge
+    t = i - s
+    ja = J
+    jb = np.where(even, J, J + 1)
+    ia = np.where(even, np.where(t % 2 == 0, t // 2, (t - 1) // 2), 0)
+    ib = np.where(even, np.where(t % 2 == 0, t // 2, (t + 1) // 2), 0)
+    # odd fine rows: midpoint of the oblique edge between coarse rows J and J + 1
+    odd_i = i % 2 == 1
+    ia = np.where(even, ia, np.where(odd_i, (i + 1 - 2 * s) // 2, i // 2))
+    ib = np.where(even, ib, np.where(odd_i, (i - 1 + 2 * s) // 2, i // 2))
+    single = even & (t % 2 == 0)
+    if not fine.periodic:
+        # x = 0 on a shifted coarse row: the left end of its edge is off the lattice, so
+        # average the nodes of the rows above and below instead (still exact for linears)
+        left = even & (t == -1)
+        pair = left & (J + 1 < coarse.nz)
+        ja, ia = np.where(pair, J - 1, ja), np.where(left, 0, ia)
+        jb, ib = np.where(pair, J + 1, jb), np.where(left, 0, ib)
+        single = single | (left & ~pair)
+    wa = np.where(single, 1.0, 0.5)
+    wb = np.where(single, 0.0, 0.5)
+    node_a = coarse.local_index(ja, ia)
+    node_b = coarse.local_index(jb, ib)
+    n_fine, n_coarse = fine.n_owned * NDIR, coarse.n_owned * NDIR
+    rows, cols, vals = [], [], []
+    for k in range(NDIR):
+        rows.append(fine.global_dof(fine.owned, k))
+        ca = coarse.global_dof(node_a, k)
+        cb = np.where(single, -1, coarse.global_dof(node_b, k))
+        cols.append(np.stack([ca, cb], axis=1))
+        vals.append(np.stack([wa, wb], axis=1))
+    rows = np.concatenate(rows).astype(PETSc.IntType)
+    cols = np.concatenate(cols).astype(PETSc.IntType)
+    vals = np.concatenate(vals)
+    c0, c1 = coarse.dof_range
+    local = (cols >= c0) & (cols < c1)
+    valid = cols >= 0
+    r = rows - fine.dof_range[0]
+    d_nnz = np.bincount(r, weights=(valid & local).sum(axis=1), minlength=n_fine)
+    o_nnz = np.bincount(r, weights=(valid & ~local).sum(axis=1), minlength=n_fine)
+    P = PETSc.Mat().createAIJ(size=((n_fine, None), (n_coarse, None)),
+                              nnz=(d_nnz.astype(PETSc.IntType), o_nnz.astype(PETSc.IntType)),
+                              comm=fine.da.getComm())
+    P.setValuesRCV(rows[:, None], cols, vals[:, None, :])
+    P.assemble()
+    return P
+
+
+class LatticeMultigrid:
+    """The hierarchy below ``fine`` and the PCMG configuration that uses it.
+
+    ``levels[0]`` is the coarsest discretisation, ``levels[-1]`` the fine one.
+    """
+
+    def __init__(self, fine: Discretisation, max_levels: int, coarse_nodes: int,
+                 rediscretize_spacing: float):
+        self.levels = [fine]
+        while len(self.levels) < max_levels:
+            lat = self.levels[0].lattice
+            if lat.nx * lat.nz <= coarse_nodes:
+                break
+            coarse = coarse_lattice(lat)
+            if coarse is None:
+                break
+            self.levels.insert(0, Discretisation(coarse, fine.problem))
+        n = len(self.levels)
+        self.interp = [None] + [interpolation(self.levels[l - 1].lattice, self.levels[l].lattice)
+                                for l in range(1, n)]
+        self.restrict = [None]
+        for P in self.interp[1:]:
+            R = P.transpose(PETSc.Mat())
+            R.scale(0.25)
+            self.restrict.append(R)
+        # state restriction: R scaled so that its rows sum to one (normalised full weighting)
+        self.state_weights = [None]
+        for R in self.restrict[1:]:
+            w = R.createVecLeft()
+            R.getRowSum(w)
+            w.reciprocal()
+            self.state_weights.append(w)
+        self.rediscretized = [d.lattice.h <= rediscretize_spacing * (1 + 1e-12) for d in self.levels]
+        self.operators: list[PETSc.Mat | None] = [None] * n
+        self._states = [d.lattice.da.createGlobalVec() for d in self.levels]
+        self._locals = [d.lattice.da.createLocalVec() for d in self.levels]
+
+    @property
+    def nlevels(self) -> int:
+        return len(self.levels)
+
+    def describe(self) -> str:
+        """One line per level: lattice size, spacing and how its operator is made."""
+        out = []
+        for l, d in enumerate(self.levels):
+            lat = d.lattice
+            how = ("fine Jacobian" if l == self.nlevels - 1 else
+                   "rediscretised" if self.rediscretized[l] else "Galerkin RAP")
+            out.append(f"level {l}: {lat.nz} x {lat.nx} nodes, spacing {lat.h:g}, {how}")
+        return "\n".join(out)
+
+    def configure(self, pc: PETSc.PC) -> None:
+        """Give the hierarchy's levels and transfers to a PC of type ``mg``."""
+        pc.setMGLevels(self.nlevels)
+        for l in range(1, self.nlevels):
+            pc.setMGInterpolation(l, self.interp[l])
+            pc.setMGRestriction(l, self.restrict[l])
+
+    def update(self, X: PETSc.Vec, J: PETSc.Mat, pc: PETSc.PC) -> None:
+        """Recompute the coarse operators for fine state ``X`` and fine Jacobian ``J``."""
+        self._states[-1] = X
+        finer_op = J
+        for l in range(self.nlevels - 2, -1, -1):
+            if self.rediscretized[l]:
+                state = self._states[l]
+                self.restrict[l + 1].mult(self._states[l + 1], state)
+                state.pointwiseMult(state, self.state_weights[l + 1])
+                disc = self.levels[l]
+                U = disc.lattice.to_local(state, self._locals[l])
+                if self.operators[l] is None:
+                    self.operators[l] = disc.create_matrix()
+                disc.assemble_jacobian(U, self.operators[l])
+            else:
+                op = finer_op.ptap(self.interp[l + 1], result=self.operators[l])
+                op.scale(0.25)
+                self.operators[l] = op
+            finer_op = self.operators[l]
+            ksp = pc.getMGSmoother(l) if l > 0 else pc.getMGCoarseSolve()
+            ksp.setOperators(self.operators[l], self.operators[l])

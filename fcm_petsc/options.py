@@ -1,0 +1,96 @@
+"""PETSc options: defaults in code, the scene's ``[solver]`` table above them, the command
+line above both.
+
+Solver choices are PETSc options (no prefix: ``-snes_rtol``, ``-ksp_type``, ``-pc_type``),
+plus the lattice multigrid's own, prefixed ``fcm_`` (see :data:`FCM_OPTIONS`).
+"""
+from __future__ import annotations
+
+import ctypes
+
+from petsc4py import PETSc
+
+#: Defaults for every scene.  Linear ones (no merging, or linearised) replace the Newton
+#: iteration by one linear solve (``snes_type ksponly``) to a tight tolerance.
+COMMON_DEFAULTS = {
+    "snes_max_it": "50",
+    "snes_atol": "1e-12",
+    "ksp_type": "fgmres",
+    "ksp_max_it": "200",
+    "ksp_gmres_restart": "50",
+    "pc_type": "mg",
+    "mg_levels_ksp_type": "gmres",
+    "mg_levels_ksp_max_it": "3",
+    "mg_levels_pc_type": "bjacobi",
+    "mg_levels_sub_pc_type": "ilu",
+}
+NONLINEAR_DEFAULTS = {"snes_type": "newtonls", "snes_linesearch_type": "bt",
+                      "snes_rtol": "1e-10", "ksp_rtol": "1e-8"}
+LINEAR_DEFAULTS = {"snes_type": "ksponly", "ksp_rtol": "1e-12", "ksp_atol": "1e-13"}
+
+#: The lattice multigrid's options: name -> (default, meaning).
+FCM_OPTIONS = {
+    "fcm_mg_max_levels": (20, "most multigrid levels (1: no coarsening)"),
+    "fcm_mg_coarse_nodes": (2000, "stop coarsening once a level has at most this many nodes"),
+    "fcm_mg_rediscretize_spacing": (0.5, "rediscretise coarse levels up to this spacing, "
+                                         "Galerkin R A P beyond"),
+}
+
+
+def insert_options(scene_options: dict[str, str], linear: bool) -> dict[str, str]:
+    """Put the scene's options, then the defaults, into the database where not already set.
+
+    Returns the options this call inserted (name -> value), for the record.
+    """
+    db = PETSc.Options()
+    inserted = {}
+    defaults = dict(COMMON_DEFAULTS, **(LINEAR_DEFAULTS if linear else NONLINEAR_DEFAULTS))
+    for source in (scene_options, defaults):
+        for name, value in source.items():
+            if not db.hasName(name):
+                db.setValue(name, value)
+                inserted[name] = value
+    return inserted
+
+
+def fcm_option(name: str) -> float:
+    """Value of one of :data:`FCM_OPTIONS` (from the database, else its default)."""
+    default = FCM_OPTIONS[name][0]
+    db = PETSc.Options()
+    if isinstance(default, int):
+        return db.getInt(name, default)
+    return db.getReal(name, default)
+
+
+def options_in_force() -> dict[str, str]:
+    """Every option in the database now."""
+    return {k: str(v) for k, v in PETSc.Options().getAll().items()}
+
+
+def unused_options() -> list[str] | None:
+    """Names of options in the database that nothing has queried, or None if unknown.
+
+    petsc4py 3.18 does not wrap ``PetscOptionsUsed``; it is called through ctypes from the
+    PETSc library this process has loaded (found in ``/proc/self/maps``).
+    """
+    used = _petsc_options_used()
+    if used is None:
+        return None
+    flags = {}
+    for name in PETSc.Options().getAll():
+        flag = ctypes.c_int(0)
+        used(None, name.encode(), ctypes.byref(flag))
+        flags[name] = bool(flag.value)
+    return sorted(name for name, was_used in flags.items() if not was_used)
+
+
+def _petsc_options_used():
+    try:
+        with open("/proc/self/maps") as maps:
+            paths = sorted({line.split()[-1] for line in maps if "libpetsc" in line})
+        func = ctypes.CDLL(paths[0]).PetscOptionsUsed
+    except (OSError, IndexError, AttributeError):
+        return None
+    func.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.POINTER(ctypes.c_int)]
+    func.restype = ctypes.c_int
+    return func

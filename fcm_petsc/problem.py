@@ -1,0 +1,142 @@
+"""The problem a scene poses, apart from any numerics: source terms and boundary data.
+
+A :class:`Problem` knows which terms enter the equations (splitting, merging, or their
+linearisation about the background), what enters through the bottom and the sides, and
+what the surface prescribes.  The discretisation (:mod:`fcm_petsc.assembly`) asks it for
+numbers and never names a scene.
+
+Surface rows are written in one form for both surface conditions: for the incoming chain
+``k ∈ {4, 5}`` with outgoing partner ``m = k - 3`` (1 for 4, 2 for 5),
+
+    P_k + γ P_m = b_k(x)
+
+``inflow``: ``γ = 0`` and ``b_k`` the prescribed density.  ``traction``: ``γ = 1`` and
+``b_4 = (2/3) σ_zz - (2/√3) σ_xz``, ``b_5 = (2/3) σ_zz + (2/√3) σ_xz`` with the prescribed
+stresses, which is exactly ``σ_zz = (3/4)(P1+P2+P4+P5)``, ``σ_xz = (√3/4)(P5-P4+P2-P1)``
+solved for ``P4, P5``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+import numpy as np
+
+from . import model
+
+SQRT3 = math.sqrt(3.0)
+SURFACE_CHAINS = (4, 5)
+SURFACE_PARTNER = {4: 1, 5: 2}
+
+
+def load_profile(x_surface: np.ndarray, spacing: float, x0: float, width: float,
+                 period: float | None) -> np.ndarray:
+    """Gaussian of standard deviation ``width`` at ``x0`` sampled on the surface nodes.
+
+    Scaled so that ``spacing · Σ g = 1`` (the discrete force is exactly the load's).
+    ``width = 0`` puts ``1/spacing`` on the nearest node.  With a ``period`` distances are
+    taken to the nearest image.
+    """
+    d = x_surface - x0
+    if period is not None:
+        d = (d + 0.5 * period) % period - 0.5 * period
+    if width == 0.0:
+        g = np.zeros_like(x_surface)
+        g[np.argmin(np.abs(d))] = 1.0
+    else:
+        g = np.exp(-0.5 * (d / width) ** 2)
+    return g / (spacing * g.sum())
+
+
+@dataclass(frozen=True)
+class Problem:
+    """Source terms and boundary data of one scene (see the module docstring).
+
+    ``background`` is the uniform state; when ``linearized`` the unknown is the
+    perturbation ``p = P - background`` and the source is ``A p`` with ``A = dS/dP`` there.
+    """
+    background: np.ndarray
+    merge_weight: float
+    merging: bool
+    linearized: bool
+    surface: str
+    loads: tuple  # of objects with x, force, angle (degrees), width
+
+    @classmethod
+    def from_scene(cls, scene) -> "Problem":
+        m = scene.model
+        return cls(np.asarray(m.background, dtype=float), float(m.merge_weight), m.merging,
+                   bool(m.linearize), scene.domain.surface, tuple(scene.loads))
+
+    # -- equations -----------------------------------------------------------------------
+    @property
+    def linear(self) -> bool:
+        """True when the discrete equations are linear in the unknown."""
+        return self.linearized or not self.merging
+
+    def source(self, U: np.ndarray) -> np.ndarray:
+        if self.linearized:
+            return U @ self._A_background.T
+        return model.source(U, self.merge_weight, self.merging)
+
+    def source_jacobian(self, U: np.ndarray) -> np.ndarray:
+        if self.linearized:
+            return np.broadcast_to(self._A_background, U.shape + (model.NDIR,))
+        return model.source_jacobian(U, self.merge_weight, self.merging)
+
+    def coupled_offsets(self) -> tuple[int, ...]:
+        """Offsets ``m - k`` (mod 6) for which ``dS_k/dP_m`` can be non-zero."""
+        return (0, 1, -1, 2, -2) if self.merging else (0, 1, -1)
+
+    @property
+    def _A_background(self) -> np.ndarray:
+        return model.source_jacobian(self.background, self.merge_weight, self.merging)
+
+    # -- boundary data -------------------------------------------------------------------
+    @property
+    def inflow_state(self) -> np.ndarray:
+        """What enters through the bottom and the sides (in the unknown's terms)."""
+        return np.zeros(model.NDIR) if self.linearized else self.background
+
+    @property
+    def surface_coupling(self) -> float:
+        """``γ`` of the surface rows: 1 for traction, 0 for inflow."""
+        return 1.0 if self.surface == "traction" else 0.0
+
+    def applied_force(self) -> tuple[float, float]:
+        """Total applied force ``(Σ F cos α, Σ F sin α)`` in (x, z), per unit length."""
+        fx = sum(ld.force * math.cos(math.radians(ld.angle)) for ld in self.loads)
+        fz = sum(ld.force * math.sin(math.radians(ld.angle)) for ld in self.loads)
+        return fx, fz
+
+    def surface_rhs(self, x_surface: np.ndarray, spacing: float,
+                    period: float | None) -> dict[int, np.ndarray]:
+        """``b_4, b_5`` at every surface node ``x_surface`` (the whole row, on every rank)."""
+        base = self.inflow_state
+        g = [load_profile(x_surface, spacing, ld.x, ld.width, period) for ld in self.loads]
+        if self.surface == "traction":
+            s = model.stress(base)
+            szz = s["zz"] + sum(ld.force * math.sin(math.radians(ld.angle)) * gi
+                                for ld, gi in zip(self.loads, g))
+            sxz = s["xz"] + sum(ld.force * math.cos(math.radians(ld.angle)) * gi
+                                for ld, gi in zip(self.loads, g))
+            szz, sxz = np.broadcast_to(szz, x_surface.shape), np.broadcast_to(sxz, x_surface.shape)
+            return {4: (2 / 3) * szz - (2 / SQRT3) * sxz, 5: (2 / 3) * szz + (2 / SQRT3) * sxz}
+        rhs = {}
+        for k in SURFACE_CHAINS:
+            rhs[k] = np.full_like(x_surface, base[k])
+            for ld, gi in zip(self.loads, g):
+                rhs[k] = rhs[k] + inflow_coefficient(k, ld.force, ld.angle) * gi
+        return rhs
+
+    def total_density(self, U: np.ndarray) -> np.ndarray:
+        """Chain densities ``P`` from the unknown (adds the background when linearised)."""
+        return U + self.background if self.linearized else U
+
+
+def inflow_coefficient(k: int, force: float, angle: float) -> float:
+    """``c_k`` of the inflow surface: ``(2F/3)(sin α ± √3 cos α)``, round-off clipped to 0."""
+    a = math.radians(angle)
+    sign = 1.0 if k == 5 else -1.0
+    c = (2.0 * force / 3.0) * (math.sin(a) + sign * SQRT3 * math.cos(a))
+    return 0.0 if abs(c) < 1e-12 * max(abs(force), 1e-300) else c
+

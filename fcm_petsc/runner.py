@@ -1,0 +1,192 @@
+"""One run of one scene: check, solve, diagnose, write.  ``fcm-run`` is a thin layer on it.
+
+Collective: every rank of the communicator calls :func:`run` with the same arguments.
+"""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import petsc4py
+from petsc4py import PETSc
+
+from . import __version__, model
+from .diagnostics import Diagnostics, check
+from .lattice import Lattice
+from .options import options_in_force
+from .output import SCHEMA_VERSION, OutputError, check_writable, write
+from .problem import Problem
+from .scene import Scene, SceneError, estimate_memory_bytes, load_scene
+from .solver import SolveStats, solve
+
+#: Exit statuses of ``fcm-run``.
+EXIT_OK, EXIT_USAGE, EXIT_UNPHYSICAL, EXIT_NOT_CONVERGED, EXIT_OUTPUT = 0, 2, 3, 4, 5
+
+
+@dataclass
+class RunResult:
+    """What a run produced: the file, the solver's statistics and the checks."""
+    scene: Scene
+    path: Path
+    stats: SolveStats
+    diagnostics: Diagnostics
+
+    @property
+    def status(self) -> int:
+        return EXIT_OK if self.diagnostics.physical else EXIT_UNPHYSICAL
+
+
+def rank0_print(line: str) -> None:
+    """Print on rank 0 of PETSc's world communicator only."""
+    PETSc.Sys.Print(line)
+
+
+def output_path(scene: Scene, output: str | os.PathLike | None) -> Path:
+    """The HDF5 file: ``output`` if given, else the scene's ``[output] file``, else the scene
+    file's name with ``.h5`` in the working directory."""
+    if output is not None:
+        return Path(output)
+    if scene.output.file is not None:
+        return Path(scene.output.file)
+    stem = Path(scene.source).stem if scene.source and not scene.source.startswith("<") else "fcm"
+    return Path(f"{stem}.h5")
+
+
+def check_memory(scene: Scene, comm: PETSc.Comm) -> None:
+    """Refuse a scene whose estimated memory exceeds what this job's nodes have available."""
+    mpi = comm.tompi4py()
+    need_per_rank = estimate_memory_bytes(scene) / mpi.size
+    node = mpi.Split_type(_shared_type())
+    ranks_here = node.size
+    node.Free()
+    available = _available_memory()
+    if available and need_per_rank * ranks_here > available:
+        nz, nx = scene.domain.shape
+        raise SceneError(
+            f"{scene.source}: [domain] {nz} x {nx} nodes ({6 * nz * nx:,} unknowns) need about "
+            f"{need_per_rank * ranks_here / 2**30:.1f} GiB per node with {mpi.size} ranks, but "
+            f"only {available / 2**30:.1f} GiB are available: use more nodes or a coarser spacing")
+
+
+def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = None, *,
+        overwrite: bool = False, comm: PETSc.Comm | None = None,
+        log: Callable[[str], None] = rank0_print) -> RunResult:
+    """Solve ``scene`` (a Scene or a scene file) and write its output files.
+
+    Raises :class:`~fcm_petsc.scene.SceneError` (bad scene, before anything is allocated),
+    :class:`~fcm_petsc.output.OutputError` (the file cannot or may not be written: checked
+    before the solve), :class:`~fcm_petsc.solver.SolveError` (no convergence; nothing is
+    written).  An unphysical result is written with ``physical = false``: see
+    ``RunResult.status``.
+    """
+    comm = comm or PETSc.COMM_WORLD
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    path = output_path(scene, output)
+    check_writable(path, overwrite)
+    check_memory(scene, comm)
+    nz, nx = scene.domain.shape
+    problem = Problem.from_scene(scene)
+    log(f"fcm-petsc {__version__}: {scene.source}: {nz} x {nx} lattice, spacing "
+        f"{scene.domain.spacing:g}, {6 * nz * nx:,} unknowns, {comm.getSize()} rank(s)")
+    lattice = Lattice(nz, nx, scene.domain.spacing, scene.domain.periodic, comm)
+    solution = solve(problem, lattice, scene.solver, log=log)
+    stats = solution.stats
+    log(stats.multigrid)
+    P = solution.densities()
+    diag = check(lattice, P, problem.background, problem.applied_force())
+    write(path, lattice, P, _root_attributes(scene, problem, lattice),
+          _solver_attributes(stats, diag),
+          {"residual_history": np.asarray(stats.residual_history, dtype=float),
+           "linear_iterations_per_step": np.asarray(stats.linear_iterations_per_step,
+                                                    dtype=np.int64),
+           "row_force_z": diag.row_force_z, "row_force_x": diag.row_force_x})
+    log(f"{'converged' if stats.converged else 'not converged'} ({stats.reason}): "
+        f"{stats.newton_iterations} Newton steps, {stats.linear_iterations} linear iterations, "
+        f"{lattice.unknowns:,} unknowns, setup {stats.setup_seconds:.2f} s, solve "
+        f"{stats.solve_seconds:.2f} s, min density {diag.min_density:.4g}, force balance "
+        f"deviation {diag.force_balance_deviation:.2e}, wrote {path}")
+    return RunResult(scene, path, stats, diag)
+
+
+def _root_attributes(scene: Scene, problem: Problem, lattice: Lattice) -> dict:
+    import h5py
+    import mpi4py
+    mpi = lattice.da.getComm().tompi4py()
+    options = options_in_force()
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "scene": scene.to_toml(),
+        "background": np.asarray(problem.background, dtype=float),
+        "directions": model.DIRECTIONS,
+        "spacing": lattice.h, "nx": lattice.nx, "nz": lattice.nz,
+        "width": scene.domain.width, "depth": scene.domain.depth,
+        "lateral": scene.domain.lateral, "surface": scene.domain.surface,
+        "linearized": problem.linearized,
+        "fcm_petsc_version": __version__,
+        "petsc_version": ".".join(str(v) for v in PETSc.Sys.getVersion()),
+        "petsc4py_version": petsc4py.__version__,
+        "mpi4py_version": mpi4py.__version__,
+        "h5py_version": h5py.version.version,
+        "numpy_version": np.__version__,
+        "mpi_size": mpi.size,
+        "git_commit": mpi.bcast(_git_commit() if mpi.rank == 0 else None, root=0),
+        "petsc_options": " ".join(f"-{k} {v}".rstrip() for k, v in sorted(options.items())),
+        "command_line": " ".join(sys.argv),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+def _solver_attributes(stats: SolveStats, diag: Diagnostics) -> dict:
+    return {
+        "converged": stats.converged, "reason": stats.reason,
+        "linear_reason": stats.linear_reason, "linear_problem": stats.linear_problem,
+        "physical": diag.physical, "finite": diag.finite,
+        "newton_iterations": stats.newton_iterations,
+        "linear_iterations": stats.linear_iterations,
+        "setup_seconds": stats.setup_seconds, "solve_seconds": stats.solve_seconds,
+        "unknowns": stats.unknowns, "final_residual": stats.final_residual,
+        "min_density": diag.min_density,
+        "min_density_location": np.asarray(diag.min_location, dtype=float),
+        "max_density": diag.max_density,
+        "force_balance_deviation": diag.force_balance_deviation,
+        "multigrid": stats.multigrid,
+    }
+
+
+def _git_commit() -> str:
+    here = Path(__file__).resolve().parent
+    try:
+        out = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=10)
+        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--", "."],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    commit = out.stdout.strip()
+    return (commit + ("-dirty" if dirty else "")) if out.returncode == 0 and commit else "unknown"
+
+
+def _shared_type():
+    from mpi4py import MPI
+    return MPI.COMM_TYPE_SHARED
+
+
+def _available_memory() -> int:
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return 0
+
+
+__all__ = ["run", "RunResult", "OutputError", "SceneError"]

@@ -1,0 +1,152 @@
+"""SNES / KSP / PC set-up and the solve of one scene.
+
+Defaults are set in code (:mod:`fcm_petsc.options`), then ``setFromOptions`` so the scene's
+``[solver]`` table and the command line win.  With ``-pc_type mg`` (the default) the
+preconditioner is geometric multigrid on the lattice hierarchy
+(:mod:`fcm_petsc.multigrid`).  A linear scene (no merging, or linearised) is solved by one
+linear solve with the operator assembled once (``-snes_type ksponly``).
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+from petsc4py import PETSc
+
+from .assembly import Discretisation
+from .lattice import Lattice
+from .multigrid import LatticeMultigrid
+from .options import fcm_option, insert_options
+from .problem import Problem
+
+SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
+KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isupper()}
+
+
+class SolveError(RuntimeError):
+    """The nonlinear or linear solver failed; carries PETSc's reasons and the counts."""
+
+    def __init__(self, message: str, stats: "SolveStats"):
+        super().__init__(message)
+        self.stats = stats
+
+
+@dataclass
+class SolveStats:
+    """What the solve did (recorded in the output's ``solver`` group)."""
+    converged: bool = False
+    reason: str = ""
+    linear_reason: str = ""
+    linear_problem: bool = False
+    newton_iterations: int = 0
+    linear_iterations: int = 0
+    linear_iterations_per_step: list[int] = field(default_factory=list)
+    residual_history: list[float] = field(default_factory=list)
+    final_residual: float = float("nan")
+    setup_seconds: float = 0.0
+    solve_seconds: float = 0.0
+    unknowns: int = 0
+    multigrid: str = ""
+
+
+@dataclass
+class Solution:
+    """The unknown ``U`` (``P``, or ``P - background`` when linearised) on ``lattice``."""
+    lattice: Lattice
+    discretisation: Discretisation
+    U: PETSc.Vec
+    stats: SolveStats
+
+    def densities(self) -> np.ndarray:
+        """Owned chain densities ``P``, shape ``(ny_owned, nx_owned, 6)`` (a copy)."""
+        return self.discretisation.problem.total_density(self.lattice.owned_array(self.U).copy())
+
+
+def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
+          initial: Callable[[Lattice, PETSc.Vec], None] | None = None,
+          log: Callable[[str], None] = lambda line: None) -> Solution:
+    """Solve ``problem`` on ``lattice``; raise :class:`SolveError` if it does not converge.
+
+    ``initial(lattice, U)`` may fill the initial guess; the default is the inflow state
+    (the background, or zero when linearised).
+    """
+    t0 = time.perf_counter()
+    stats = SolveStats(linear_problem=problem.linear, unknowns=lattice.unknowns)
+    insert_options(scene_options, problem.linear)
+    disc = Discretisation(lattice, problem)
+    comm = lattice.da.getComm()
+    J = disc.create_matrix()
+    X = lattice.da.createGlobalVec()
+    F = X.duplicate()
+    X_local = lattice.da.createLocalVec()
+
+    def function(snes, x, f):
+        f.setArray(disc.residual(lattice.to_local(x, X_local)).ravel())
+
+    snes = PETSc.SNES().create(comm=comm)
+    snes.setFunction(function, F)
+    snes.setFromOptions()
+    ksp = snes.getKSP()
+    pc = ksp.getPC()
+    mg = None
+    if pc.getType() == PETSc.PC.Type.MG:
+        mg = LatticeMultigrid(disc, int(fcm_option("fcm_mg_max_levels")),
+                              int(fcm_option("fcm_mg_coarse_nodes")),
+                              float(fcm_option("fcm_mg_rediscretize_spacing")))
+        mg.configure(pc)
+        pc.setFromOptions()
+        stats.multigrid = mg.describe()
+
+    def jacobian(snes, x, A, P):
+        disc.assemble_jacobian(lattice.to_local(x, X_local), P)
+        if mg is not None:
+            mg.update(x, P, pc)
+
+    snes.setJacobian(jacobian, J, J)
+    snes.setConvergenceHistory(length=1000)
+    started = [time.perf_counter()]
+
+    def monitor(snes, its, fnorm):
+        if its > 0:
+            stats.linear_iterations_per_step.append(snes.getKSP().getIterationNumber())
+        lin = stats.linear_iterations_per_step[-1] if its > 0 else 0
+        log(f"  step {its:2d}  |F| = {fnorm:.3e}  linear its {lin:3d}  "
+            f"{time.perf_counter() - started[0]:7.2f} s")
+
+    snes.setMonitor(monitor)
+    if initial is None:
+        lattice.owned_array(X, readonly=False)[...] = problem.inflow_state
+    else:
+        initial(lattice, X)
+    if problem.linear:
+        log("linear scene: one linear solve (SNES ksponly), operator assembled once")
+    stats.setup_seconds = time.perf_counter() - t0
+    started[0] = time.perf_counter()
+    snes.solve(None, X)
+    stats.solve_seconds = time.perf_counter() - started[0]
+
+    snes_reason = snes.getConvergedReason()
+    ksp_reason = ksp.getConvergedReason()
+    stats.reason = SNES_REASONS.get(snes_reason, str(snes_reason))
+    stats.linear_reason = KSP_REASONS.get(ksp_reason, str(ksp_reason))
+    stats.newton_iterations = snes.getIterationNumber()
+    stats.linear_iterations = snes.getLinearSolveIterations()
+    if problem.linear:
+        stats.linear_iterations_per_step = [ksp.getIterationNumber()]
+    function(snes, X, F)
+    stats.final_residual = F.norm()
+    stats.residual_history = [float(r) for r in snes.getConvergenceHistory()[0]]
+    if problem.linear:
+        stats.residual_history.append(stats.final_residual)
+    stats.converged = snes_reason > 0 and (not problem.linear or ksp_reason > 0) and \
+        np.isfinite(stats.final_residual)
+    snes.destroy()
+    J.destroy()
+    if not stats.converged:
+        raise SolveError(
+            f"solver did not converge: SNES {stats.reason}, linear solver {stats.linear_reason}, "
+            f"{stats.newton_iterations} Newton steps, {stats.linear_iterations} linear "
+            f"iterations, last residual {stats.final_residual:.3e}", stats)
+    return Solution(lattice, disc, X, stats)

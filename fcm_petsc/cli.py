@@ -86,7 +86,7 @@ def main(argv: list[str] | None = None) -> int:
     status = 0
     try:
         result = run(args.scene, args.output, overwrite=args.overwrite, comm=comm)
-        warn_unused(petsc_args, result.scene.solver)
+        warn_unused(result.stats.unused_options)
         if result.status == EXIT_UNPHYSICAL:
             _error(f"{result.diagnostics.message()}; kept {result.path} with physical = false")
         status = result.status
@@ -97,6 +97,7 @@ def main(argv: list[str] | None = None) -> int:
         _error(str(exc))
         status = exc.status
     except SolveError as exc:
+        warn_unused(exc.stats.unused_options)
         _error(f"{args.scene}: {exc}; no output written")
         status = EXIT_NOT_CONVERGED
     except PETSc.Error as exc:
@@ -113,16 +114,10 @@ def main(argv: list[str] | None = None) -> int:
     return status
 
 
-def warn_unused(petsc_args: list[str], scene_options: dict[str, str]) -> None:
-    """Warn (rank 0) about options the user gave that no PETSc object used."""
+def warn_unused(names: list[str]) -> None:
+    """Warn (rank 0) about options that no PETSc object used: a typo must not pass silently."""
     from petsc4py import PETSc
-
-    from .options import unused_options
-    given = {a.lstrip("-") for a in petsc_args if a.startswith("-")} | set(scene_options)
-    unused = unused_options()
-    if unused is None:
-        return
-    for name in sorted(given & set(unused)):
+    for name in names:
         PETSc.Sys.Print(f"fcm-run: warning: option -{name} was not used by any PETSc object "
                         "(a typo?)", comm=PETSc.COMM_WORLD)
 

@@ -115,8 +115,8 @@ class LatticeMultigrid:
         self.levels = [fine]
         while len(self.levels) < max_levels:
             lat = self.levels[0].lattice
-            if lat.nx * lat.nz <= coarse_nodes:
-                break
+            if lat.nx * lat.nz <= coarse_nodes and len(self.levels) > 1:
+                break   # (a small fine grid still gets one coarse level, solved directly)
             coarse = coarse_lattice(lat)
             if coarse is None:
                 break

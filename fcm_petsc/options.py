@@ -7,6 +7,8 @@ plus the lattice multigrid's own, prefixed ``fcm_`` (see :data:`FCM_OPTIONS`).
 from __future__ import annotations
 
 import ctypes
+from contextlib import contextmanager
+from typing import Iterator
 
 from petsc4py import PETSc
 
@@ -24,8 +26,11 @@ COMMON_DEFAULTS = {
     "mg_levels_pc_type": "bjacobi",
     "mg_levels_sub_pc_type": "ilu",
 }
-NONLINEAR_DEFAULTS = {"snes_type": "newtonls", "snes_linesearch_type": "bt",
-                      "snes_rtol": "1e-10", "ksp_rtol": "1e-8"}
+#: Nonlinear ones use Newton with an l2 line search (bt needs ~50 % more steps on the
+#: normal-load scenes) and Eisenstat-Walker inexact linear solves.
+NONLINEAR_DEFAULTS = {"snes_type": "newtonls", "snes_linesearch_type": "l2",
+                      "snes_ksp_ew": "true", "snes_rtol": "1e-10", "snes_stol": "1e-12",
+                      "ksp_rtol": "1e-8"}
 LINEAR_DEFAULTS = {"snes_type": "ksponly", "ksp_rtol": "1e-12", "ksp_atol": "1e-13"}
 
 #: The lattice multigrid's options: name -> (default, meaning).
@@ -37,20 +42,27 @@ FCM_OPTIONS = {
 }
 
 
-def insert_options(scene_options: dict[str, str], linear: bool) -> dict[str, str]:
-    """Put the scene's options, then the defaults, into the database where not already set.
+@contextmanager
+def solver_options(scene_options: dict[str, str], linear: bool) -> Iterator[set[str]]:
+    """Insert the scene's options, then the defaults, where not already set; remove them after.
 
-    Returns the options this call inserted (name -> value), for the record.
+    Yields the names of the defaults inserted (so that "unused" warnings can leave them out).
+    The command line, already in the database, wins over both; nothing leaks into a later
+    run in the same process.
     """
     db = PETSc.Options()
-    inserted = {}
+    inserted: dict[str, str] = {}
     defaults = dict(COMMON_DEFAULTS, **(LINEAR_DEFAULTS if linear else NONLINEAR_DEFAULTS))
     for source in (scene_options, defaults):
         for name, value in source.items():
             if not db.hasName(name):
                 db.setValue(name, value)
                 inserted[name] = value
-    return inserted
+    try:
+        yield {name for name in inserted if name not in scene_options}
+    finally:
+        for name in inserted:
+            db.delValue(name)
 
 
 def fcm_option(name: str) -> float:

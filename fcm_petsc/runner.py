@@ -149,6 +149,7 @@ def _solver_attributes(stats: SolveStats, diag: Diagnostics) -> dict:
         "linear_reason": stats.linear_reason, "linear_problem": stats.linear_problem,
         "physical": diag.physical, "finite": diag.finite,
         "newton_iterations": stats.newton_iterations,
+        "jacobian_evaluations": stats.jacobian_evaluations,
         "linear_iterations": stats.linear_iterations,
         "setup_seconds": stats.setup_seconds, "solve_seconds": stats.solve_seconds,
         "unknowns": stats.unknowns, "final_residual": stats.final_residual,

@@ -18,7 +18,7 @@ from petsc4py import PETSc
 from .assembly import Discretisation
 from .lattice import Lattice
 from .multigrid import LatticeMultigrid
-from .options import fcm_option, insert_options
+from .options import fcm_option, solver_options, unused_options
 from .problem import Problem
 
 SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
@@ -41,6 +41,7 @@ class SolveStats:
     linear_reason: str = ""
     linear_problem: bool = False
     newton_iterations: int = 0
+    jacobian_evaluations: int = 0
     linear_iterations: int = 0
     linear_iterations_per_step: list[int] = field(default_factory=list)
     residual_history: list[float] = field(default_factory=list)
@@ -49,6 +50,7 @@ class SolveStats:
     solve_seconds: float = 0.0
     unknowns: int = 0
     multigrid: str = ""
+    unused_options: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -72,9 +74,22 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
     ``initial(lattice, U)`` may fill the initial guess; the default is the inflow state
     (the background, or zero when linearised).
     """
+    with solver_options(scene_options, problem.linear) as defaults:
+        solution = _solve(problem, lattice, initial, log)
+        unused = unused_options()
+        solution.stats.unused_options = sorted(set(unused or []) - defaults)
+    if not solution.stats.converged:
+        s = solution.stats
+        raise SolveError(
+            f"solver did not converge: SNES {s.reason}, linear solver {s.linear_reason}, "
+            f"{s.newton_iterations} Newton steps, {s.linear_iterations} linear "
+            f"iterations, last residual {s.final_residual:.3e}", s)
+    return solution
+
+
+def _solve(problem: Problem, lattice: Lattice, initial, log) -> Solution:
     t0 = time.perf_counter()
     stats = SolveStats(linear_problem=problem.linear, unknowns=lattice.unknowns)
-    insert_options(scene_options, problem.linear)
     disc = Discretisation(lattice, problem)
     comm = lattice.da.getComm()
     J = disc.create_matrix()
@@ -100,6 +115,7 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
         stats.multigrid = mg.describe()
 
     def jacobian(snes, x, A, P):
+        stats.jacobian_evaluations += 1
         disc.assemble_jacobian(lattice.to_local(x, X_local), P)
         if mg is not None:
             mg.update(x, P, pc)
@@ -144,9 +160,4 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
         np.isfinite(stats.final_residual)
     snes.destroy()
     J.destroy()
-    if not stats.converged:
-        raise SolveError(
-            f"solver did not converge: SNES {stats.reason}, linear solver {stats.linear_reason}, "
-            f"{stats.newton_iterations} Newton steps, {stats.linear_iterations} linear "
-            f"iterations, last residual {stats.final_residual:.3e}", stats)
     return Solution(lattice, disc, X, stats)

@@ -1,0 +1,534 @@
+"""Scene files: one numerical experiment as TOML, read into frozen dataclasses.
+
+A scene has the tables ``[domain]``, ``[model]``, ``[[loads]]``, ``[numerics]``, ``[solver]`` and
+``[output]``; the physics and its conventions are those of ``docs/model.md`` (lengths in units of
+the splitting mean free path λ, forces per unit length in the units of σ, angles in degrees from
+the surface).  `parse_scene`, `load_scene` and `scene_from_dict` check everything and raise
+`SceneError`, and only `SceneError`, for bad input: a one-line message naming the source, the key,
+the value and what is allowed.  `Scene.to_toml` writes the scene as solved, defaults filled in.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import os
+import re
+import tomllib
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+
+from fcm_petsc import model as fcm_model
+from fcm_petsc.geometry import ROW_FACTOR, lattice_shape
+
+#: Discretisations the solver knows; ``[numerics] scheme`` must be one of them.
+SCHEMES = ("second-order",)
+#: Terms of the source ``S(P)`` a scene may switch on, in canonical order.
+EFFECTS = ("splitting", "merging")
+LATERAL = ("open", "periodic")
+SURFACES = ("traction", "inflow")
+#: Rough upper bound of the solver's memory per lattice node, see `estimate_memory_bytes`.
+BYTES_PER_NODE = 4096
+
+#: What ``[model] background`` said: "isotropic", "zero", {"family": "A" | "B", "q": q} or 6 floats.
+BackgroundSpec = str | dict[str, Any] | list[float]
+
+_TABLES = ("domain", "model", "loads", "numerics", "solver", "output")
+_OPTION_NAME = re.compile(r"[A-Za-z0-9_]+")
+_REQUIRED = object()
+_MAX_SHOWN = 60  # characters of a value quoted in an error message
+
+
+class SceneError(Exception):
+    """Bad scene input; the message is one line: source, table, key, value and the problem."""
+
+    def __init__(self, message: str):
+        super().__init__(_one_line(message))
+
+
+@dataclass(frozen=True)
+class Domain:
+    """The rectangle ``0 <= x <= width``, ``0 <= z <= depth`` and its lattice.
+
+    ``width``, ``depth`` and the node ``spacing`` along x are in λ; ``lateral`` is ``"open"`` or
+    ``"periodic"`` (period = width); ``surface`` is the top condition, ``"traction"`` or
+    ``"inflow"``.
+    """
+
+    width: float
+    depth: float
+    spacing: float
+    lateral: str = "open"
+    surface: str = "traction"
+
+    @property
+    def periodic(self) -> bool:
+        """True when the sides are periodic in x."""
+        return self.lateral == "periodic"
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Lattice size ``(nz, nx)``: rows in depth, nodes per row (`geometry.lattice_shape`)."""
+        return lattice_shape(self.width, self.depth, self.spacing, self.periodic)
+
+    @property
+    def unknowns(self) -> int:
+        """Number of unknowns, ``6 nx nz`` (six chain densities per node)."""
+        nz, nx = self.shape
+        return fcm_model.NDIR * nz * nx
+
+
+@dataclass(frozen=True)
+class Model:
+    """Which source terms enter and the uniform background state.
+
+    ``effects`` lists the terms in canonical order (``"splitting"`` always, ``"merging"`` optional);
+    ``merge_weight`` is φ0 (dimensionless, 0 < φ0 <= 1); ``linearize`` solves for the perturbation
+    about the background; ``background`` holds the six background densities P_k (units of σ) and
+    ``background_spec`` what the scene said: ``"isotropic"``, ``"zero"``,
+    ``{"family": "A" | "B", "q": q}`` or a list of six floats.
+    """
+
+    effects: tuple[str, ...] = EFFECTS
+    merge_weight: float = 1.0
+    linearize: bool = False
+    background: tuple[float, ...] = (1.0,) * fcm_model.NDIR
+    background_spec: BackgroundSpec = "isotropic"
+
+    @property
+    def merging(self) -> bool:
+        """True when the merging term is on."""
+        return "merging" in self.effects
+
+
+@dataclass(frozen=True)
+class Load:
+    """A surface load: centre ``x`` (λ), ``force`` per unit length (units of σ), ``angle`` in
+    degrees from the surface (60..120, 90 normal) and Gaussian standard deviation ``width`` (λ;
+    0 puts it on the nearest surface node)."""
+
+    x: float
+    force: float
+    angle: float
+    width: float
+
+
+@dataclass(frozen=True)
+class Numerics:
+    """The discretisation: ``scheme`` is one of `SCHEMES`."""
+
+    scheme: str = SCHEMES[0]
+
+
+@dataclass(frozen=True)
+class Output:
+    """Where the solution goes: an HDF5 ``file`` name, or None for no file."""
+
+    file: str | None = None
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One numerical experiment.
+
+    ``solver`` maps PETSc option names (no leading dash) to value strings (``""`` is a bare flag).
+    ``source`` names where the scene was read from; it does not take part in comparisons.
+    """
+
+    domain: Domain
+    model: Model
+    loads: tuple[Load, ...]
+    numerics: Numerics
+    solver: dict[str, str]
+    output: Output
+    source: str = field(default="<string>", compare=False)
+
+    def to_toml(self) -> str:
+        """The scene as solved, every default filled in; `parse_scene` reads it back equal."""
+        m = self.model
+        sections = [
+            ("[domain]", dataclasses.asdict(self.domain)),
+            ("[model]", {"effects": list(m.effects), "merge_weight": m.merge_weight,
+                         "linearize": m.linearize, "background": m.background_spec}),
+            *(("[[loads]]", dataclasses.asdict(load)) for load in self.loads),
+            ("[numerics]", dataclasses.asdict(self.numerics)),
+            ("[solver]", self.solver),
+            ("[output]", {} if self.output.file is None else {"file": self.output.file}),
+        ]
+        lines = [f"# fcm-petsc scene as solved, defaults filled in; read from {_toml(self.source)}"]
+        for title, items in sections:
+            lines += ["", title] + [f"{key} = {_toml(value)}" for key, value in items.items()]
+        return "\n".join(lines) + "\n"
+
+
+def estimate_memory_bytes(scene: Scene) -> int:
+    """Rough upper estimate of the solver's memory in bytes: `BYTES_PER_NODE` per lattice node.
+
+    Per node (6 unknowns, each coupled to the 6 densities at its own node and at one upstream node:
+    72 nonzeros of 12 bytes, value and column index): Jacobian ~0.9 KB, ILU(0) factors ~0.9 KB, the
+    multigrid hierarchy a third more of both, ~40 Krylov and Newton work vectors ~1.9 KB; ~4.2 KB
+    in all, rounded to 4 KiB.  Preallocating the DMDA's full box stencil (324 nonzeros per node)
+    would roughly triple the matrix parts.
+    """
+    nz, nx = scene.domain.shape
+    return nz * nx * BYTES_PER_NODE
+
+
+def load_scene(path: str | os.PathLike) -> Scene:
+    """Read and check the scene file at ``path``."""
+    name = os.fsdecode(path)
+    try:
+        with open(path, "rb") as f:
+            data = f.read()
+    except OSError as e:
+        raise SceneError(f"{name}: cannot read: {e.strerror or e}") from e
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise SceneError(f"{name}: not UTF-8 text: {e.reason} at byte {e.start}") from e
+    return parse_scene(text, name)
+
+
+def parse_scene(text: str, source: str = "<string>") -> Scene:
+    """Parse and check a scene given as TOML text; ``source`` names it in error messages."""
+    try:
+        data = tomllib.loads(text)
+    # TOMLDecodeError is a ValueError; tomllib also lets through ValueError for integers beyond
+    # Python's digit limit and RecursionError for deeply nested arrays and inline tables.
+    except (ValueError, RecursionError) as e:
+        raise SceneError(f"{source}: malformed TOML: {e}") from e
+    return scene_from_dict(data, source)
+
+
+def scene_from_dict(d: dict, source: str = "<dict>") -> Scene:
+    """Check a scene given as a dict shaped like the TOML file; ``source`` names it in errors."""
+    if not isinstance(d, dict):
+        raise SceneError(f"{source}: a scene must be a table, got {_kind(d)}")
+    for name in d:
+        if name not in _TABLES:
+            raise SceneError(f"{source}: [{_key(name)}]: unknown table"
+                             + _hint(name, _TABLES, _title, "expected tables"))
+    domain = _read_domain(_Table(source, "[domain]", d.get("domain", {}),
+                                 ("width", "depth", "spacing", "lateral", "surface")))
+    model = _read_model(_Table(source, "[model]", d.get("model", {}),
+                               ("effects", "merge_weight", "linearize", "background")))
+    loads = d.get("loads", [])
+    if not isinstance(loads, list):
+        raise SceneError(f"{source}: [[loads]]: must be an array of tables, got {_kind(loads)}")
+    numerics = _Table(source, "[numerics]", d.get("numerics", {}), ("scheme",))
+    output = _Table(source, "[output]", d.get("output", {}), ("file",))
+    return Scene(
+        domain=domain,
+        model=model,
+        loads=tuple(_read_load(_Table(source, f"[[loads]] #{i}", load,
+                                      ("x", "force", "angle", "width")), domain)
+                    for i, load in enumerate(loads, start=1)),
+        numerics=Numerics(scheme=numerics.string("scheme", SCHEMES[0], SCHEMES)),
+        solver=_read_solver(source, d.get("solver", {})),
+        output=Output(file=_read_output_file(output)),
+        source=source,
+    )
+
+
+class _Table:
+    """One table of a scene being read: typed access to its keys, errors that name them."""
+
+    def __init__(self, source: str, where: str, data: Any, keys: tuple[str, ...]):
+        self.source, self.where, self.data = source, where, data
+        if not isinstance(data, dict):
+            raise SceneError(f"{source}: {where}: must be a table, got {_kind(data)} {_show(data)}")
+        for key in data:
+            if key not in keys:
+                raise SceneError(f"{source}: {where} {_key(key)}: unknown key"
+                                 + _hint(key, keys, str, "expected keys"))
+
+    def error(self, key: str, value: Any, problem: str) -> SceneError:
+        """The error for ``key = value`` in this table."""
+        return SceneError(f"{self.source}: {self.where} {key} = {_show(value)}: {problem}")
+
+    def require(self, key: str, value: Any, ok: bool, problem: str) -> None:
+        """Raise the error for ``key = value`` unless ``ok``."""
+        if not ok:
+            raise self.error(key, value, problem)
+
+    def get(self, key: str, default: Any = _REQUIRED) -> Any:
+        """The raw value of ``key``, or ``default`` when absent (refused when required)."""
+        if key in self.data:
+            return self.data[key]
+        if default is _REQUIRED:
+            raise SceneError(f"{self.source}: {self.where} {key}: required key missing")
+        return default
+
+    def number(self, key: str, default: Any = _REQUIRED) -> float:
+        """``key`` as a finite float (int or float accepted, bool refused)."""
+        value = self.get(key, default)
+        x = _finite_float(value)
+        self.require(key, value, x is not None, f"must be a finite number, got {_kind(value)}")
+        return x
+
+    def string(self, key: str, default: Any = _REQUIRED,
+               choices: tuple[str, ...] | None = None) -> str:
+        """``key`` as a string, one of ``choices`` when given."""
+        value = self.get(key, default)
+        self.require(key, value, _is_text(value), f"must be a string, got {_kind(value)}")
+        if choices is not None and value not in choices:
+            raise self.error(key, value, "must be one of " + ", ".join(map(_toml, choices))
+                             + _hint(value, choices, _toml, ""))
+        return value
+
+    def boolean(self, key: str, default: Any = _REQUIRED) -> bool:
+        """``key`` as a bool (true or false, nothing else)."""
+        value = self.get(key, default)
+        self.require(key, value, isinstance(value, bool),
+                     f"must be true or false, got {_kind(value)}")
+        return value
+
+
+def _read_domain(t: _Table) -> Domain:
+    width, depth, spacing = (t.number(key) for key in ("width", "depth", "spacing"))
+    for key, value in (("width", width), ("depth", depth), ("spacing", spacing)):
+        t.require(key, value, value > 0, "must be > 0")
+    domain = Domain(width, depth, spacing, t.string("lateral", "open", LATERAL),
+                    t.string("surface", "traction", SURFACES))
+    try:
+        nz, nx = domain.shape
+    except OverflowError:
+        raise t.error("spacing", spacing, f"spacing {spacing!r} is too small for a {width!r} x "
+                                          f"{depth!r} domain: the lattice size overflows") from None
+    # nx = round(width/h) (+1 when open) and nz = round(depth/(h √3/2)) + 1; round(1.5) = 2 and
+    # round(3.5) = 4, so these ratios are the smallest that give 3 (open) or 4 (periodic) nodes.
+    min_nx, x_ratio = (4, 3.5) if domain.periodic else (3, 1.5)
+    if nz < 3 or nx < min_nx:
+        limit = min(width / x_ratio, depth / (1.5 * ROW_FACTOR))
+        raise t.error("spacing", spacing,
+                      f"spacing {spacing!r} is larger than the domain allows: the lattice would "
+                      f"have {nz} x {nx} nodes (rows x columns), at least 3 x {min_nx} needed"
+                      f"{' with periodic sides' if domain.periodic else ''} "
+                      f"(spacing at most about {limit:.3g})")
+    return domain
+
+
+def _read_model(t: _Table) -> Model:
+    effects = t.get("effects", list(EFFECTS))
+    t.require("effects", effects, isinstance(effects, list),
+              f"must be an array of strings, got {_kind(effects)}")
+    for name in effects:
+        t.require("effects", effects, _is_text(name),
+                  f"must be an array of strings, got an element of type {_kind(name)}")
+        if name not in EFFECTS:
+            raise t.error("effects", effects, f"unknown effect {_toml(name)}, must be among "
+                          + ", ".join(map(_toml, EFFECTS)) + _hint(name, EFFECTS, _toml, ""))
+    t.require("effects", effects, len(set(effects)) == len(effects), "an effect is listed twice")
+    t.require("effects", effects, "splitting" in effects, '"splitting" is required')
+    effects = tuple(e for e in EFFECTS if e in effects)
+    merge_weight = t.number("merge_weight", 1.0)
+    t.require("merge_weight", merge_weight, 0 < merge_weight <= 1, "must be in (0, 1]")
+    linearize = t.boolean("linearize", False)
+    spec, background = _read_background(t, effects, merge_weight)
+    return Model(effects, merge_weight, linearize, background, spec)
+
+
+def _read_background(t: _Table, effects: tuple[str, ...],
+                     merge_weight: float) -> tuple[BackgroundSpec, tuple[float, ...]]:
+    """The normalised background spec and its six densities, checked to satisfy S(P) = 0."""
+    merging = "merging" in effects
+    spec = t.get("background", "isotropic" if merging else "zero")
+    allowed = '"isotropic", "zero", a table {family = "A" or "B", q = ...} or an array of 6 numbers'
+    if _is_text(spec):
+        if spec not in ("isotropic", "zero"):
+            raise t.error("background", spec,
+                          f"must be {allowed}" + _hint(spec, ("isotropic", "zero"), _toml, ""))
+        t.require("background", spec, spec == "zero" or merging,
+                  '"isotropic" needs "merging" in effects (without merging use "zero")')
+        P = (fcm_model.isotropic_background(merge_weight) if spec == "isotropic"
+             else np.zeros(fcm_model.NDIR))
+    elif isinstance(spec, dict):
+        family = _Table(t.source, "[model.background]", spec, ("family", "q"))
+        name, q = family.string("family", choices=("A", "B")), family.number("q")
+        family.require("q", q, q > 0, "must be > 0")
+        spec = {"family": name, "q": q}
+        with np.errstate(all="ignore"):
+            P = fcm_model.family_background(name, np.float64(q))  # numpy: 1/q² may overflow to inf
+    elif isinstance(spec, list):
+        values = [_finite_float(v) for v in spec]
+        t.require("background", spec, len(values) == fcm_model.NDIR and None not in values
+                  and min(values) >= 0, "an explicit background must be an array of 6 finite "
+                  "non-negative numbers")
+        spec, P = values, np.array(values)
+    else:
+        raise t.error("background", spec, f"must be {allowed}, got {_kind(spec)}")
+    t.require("background", spec, bool(np.all(np.isfinite(P))),
+              "gives non-finite densities: " + _toml([float(p) for p in P]))
+    with np.errstate(all="ignore"):
+        try:
+            uniform = fcm_model.is_uniform_solution(P, merge_weight, merging)
+        except OverflowError:  # its tolerance scales with (max P)², a Python float
+            raise t.error("background", spec, f"densities up to {float(np.max(P)):.3g} are too "
+                                              "large to check S(P) = 0") from None
+        residual = float(np.max(np.abs(fcm_model.source(P, merge_weight, merging))))
+    t.require("background", spec, uniform,
+              f"not a uniform state for effects {_toml(list(effects))} with merge_weight = "
+              f"{merge_weight!r}: max |S_k(P)| = {residual:.3g}, must be 0"
+              + (" (families A and B are uniform states only with merging and merge_weight = 1)"
+                 if isinstance(spec, dict) else ""))
+    return spec, tuple(float(p) for p in P)
+
+
+def _read_load(t: _Table, domain: Domain) -> Load:
+    load = Load(x=t.number("x"), force=t.number("force"), angle=t.number("angle", 90.0),
+                width=t.number("width"))
+    on_surface = 0 <= load.x < domain.width if domain.periodic else 0 <= load.x <= domain.width
+    t.require("x", load.x, on_surface, f"load off the surface: must be in [0, {domain.width!r}"
+                                        + (") (periodic sides)" if domain.periodic else "]"))
+    t.require("force", load.force, load.force >= 0, "must be >= 0")
+    t.require("angle", load.angle, 60 <= load.angle <= 120,
+              "must be in [60, 120] (degrees from the surface, 90 = normal)")
+    t.require("width", load.width, load.width >= 0, "must be >= 0 (0 = point load)")
+    return load
+
+
+def _read_solver(source: str, table: Any) -> dict[str, str]:
+    """``[solver]`` as PETSc options; nested tables are joined with ``_`` (Firedrake style)."""
+    if not isinstance(table, dict):
+        raise SceneError(f"{source}: [solver]: must be a table, got {_kind(table)}")
+    options: dict[str, str] = {}
+    _flatten_options(source, table, "", options)
+    return options
+
+
+def _flatten_options(source: str, table: dict, prefix: str, options: dict[str, str]) -> None:
+    for key, value in table.items():
+        name = prefix + key if isinstance(key, str) else prefix + _key(key)
+        where = f"{source}: [solver] {_key(name)}"
+        if not isinstance(key, str) or not _OPTION_NAME.fullmatch(key):
+            hint = (f' (write "{key.lstrip("-")}", without the leading "-")'
+                    if isinstance(key, str) and key.startswith("-") else "")
+            raise SceneError(f"{where}: option names are made of letters, digits and _{hint}")
+        if isinstance(value, dict):
+            _flatten_options(source, value, name + "_", options)
+            continue
+        if name in options:
+            raise SceneError(f"{where}: option given twice (nested tables are joined with _)")
+        options[name] = _option_string(value, f"{where} = {_show(value)}")
+
+
+def _option_string(value: Any, where: str) -> str:
+    """A TOML scalar as a PETSc option value: true -> "" (bare flag), floats with repr."""
+    if isinstance(value, bool):
+        return "" if value else "false"
+    if isinstance(value, int):
+        if not -2**63 <= value < 2**63:
+            raise SceneError(f"{where}: integer does not fit in 64 bits")
+        return str(value)
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            raise SceneError(f"{where}: must be finite")
+        return repr(value)
+    if _is_text(value):
+        return value
+    raise SceneError(f"{where}: must be a string, number or boolean, got {_kind(value)}")
+
+
+def _read_output_file(t: _Table) -> str | None:
+    file = t.get("file", None)
+    if file is not None:
+        t.require("file", file, _is_text(file), f"must be a string, got {_kind(file)}")
+        t.require("file", file, file != "", "must not be empty")
+    return file
+
+
+def _finite_float(value: Any) -> float | None:
+    """``value`` as a finite float, or None unless it is a finite int or float (bools refused)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        x = float(value)
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None
+
+
+def _is_text(value: Any) -> bool:
+    """True for a string that can be written as UTF-8 (no lone surrogates)."""
+    if not isinstance(value, str):
+        return False
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
+
+
+def _kind(value: Any) -> str:
+    """The TOML name of ``value``'s type."""
+    kinds = ((bool, "boolean"), (str, "string"), (int, "integer"), (float, "float"),
+             (list, "array"), (dict, "table"))
+    return next((name for cls, name in kinds if isinstance(value, cls)), type(value).__name__)
+
+
+def _title(name: str) -> str:
+    return "[[loads]]" if name == "loads" else f"[{name}]"
+
+
+def _hint(word: Any, choices: tuple[str, ...], show: Callable[[str], str], expected: str) -> str:
+    """`` (did you mean X?)`` for a near miss of ``word`` among ``choices``, else the choices."""
+    close = difflib.get_close_matches(word, choices, n=1) if isinstance(word, str) else []
+    if close:
+        return f" (did you mean {show(close[0])}?)"
+    return f" ({expected}: {', '.join(map(show, choices))})" if expected else ""
+
+
+_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
+            "\r": "\\r"}
+
+
+def _toml_string(s: str) -> str:
+    """A TOML basic string; control and line-break characters escaped, so it stays on one line."""
+    def escape(ch: str) -> str:
+        if ch in _ESCAPES:
+            return _ESCAPES[ch]
+        if ord(ch) < 0x20 or ord(ch) == 0x7F or ch in "\x85\u2028\u2029":
+            return f"\\u{ord(ch):04x}"
+        return ch
+    return '"' + "".join(map(escape, s)) + '"'
+
+
+def _key(key: Any) -> str:
+    """A key as TOML writes it: bare when it can be, quoted otherwise."""
+    if isinstance(key, str):
+        return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else _toml_string(key)
+    return repr(key)
+
+
+def _toml(value: Any) -> str:
+    """``value`` as TOML (for the types a scene holds), or a one-line description of it."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return _toml_string(value)
+    if isinstance(value, int):
+        return str(value) if value.bit_length() <= 64 else f"<{value.bit_length()}-bit integer>"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(map(_toml, value)) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{_key(k)} = {_toml(v)}" for k, v in value.items()) + "}"
+    return _one_line(repr(value))
+
+
+def _show(value: Any) -> str:
+    """``value`` for an error message, cut to `_MAX_SHOWN` characters."""
+    text = _toml(value)
+    return text if len(text) <= _MAX_SHOWN else text[:_MAX_SHOWN - 3] + "..."
+
+
+_LINE_BREAKS = {ord(c): f"\\x{ord(c):02x}" if ord(c) < 0x100 else f"\\u{ord(c):04x}"
+                for c in "\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029"}
+
+
+def _one_line(text: str) -> str:
+    """``text`` with every line-break character escaped."""
+    return text.translate(_LINE_BREAKS)

@@ -22,7 +22,7 @@ run: setup
 	@mkdir -p runs
 	$(MPIRUN) $(VENV)/bin/fcm-run jobs/scenes/normal.toml -o runs/normal.h5 --overwrite
 
-test: setup
+test: setup $(VENV)/.test-tools
 	$(PY) -m pytest -q tests
 
 setup: $(VENV)/.installed
@@ -48,6 +48,11 @@ $(VENV)/.system:
 $(VENV)/.installed: $(VENV)/.system pyproject.toml
 	$(PY) -m pip install -q --no-deps --no-build-isolation -e .
 	$(PY) -c 'import petsc4py, mpi4py, h5py, numpy; petsc4py.init([]); from petsc4py import PETSc; print("PETSc", PETSc.Sys.getVersion(), "h5py", h5py.version.version)'
+	@touch $@
+
+# VTK's XDMF reader (the one ParaView uses) checks the .xmf sidecars in the tests.
+$(VENV)/.test-tools: $(VENV)/.installed
+	$(PY) -m pip install -q --no-deps "vtk>=9.2"
 	@touch $@
 
 clean:

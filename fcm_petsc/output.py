@@ -93,6 +93,7 @@ def write(path: Path, lattice, P: np.ndarray, attributes: dict, solver_attribute
                 _write_block(dset, sl, np.ascontiguousarray(block, dtype="f8"), collective)
             for key, value in attributes.items():
                 f.attrs[key] = value
+            f.attrs["hdf5_driver"] = f.driver
             group = f.create_group("solver")
             for key, value in solver_attributes.items():
                 group.attrs[key] = value

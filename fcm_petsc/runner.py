@@ -19,7 +19,6 @@ from petsc4py import PETSc
 from . import __version__, model
 from .diagnostics import Diagnostics, check
 from .lattice import Lattice
-from .options import options_in_force
 from .output import SCHEMA_VERSION, OutputError, check_writable, write
 from .problem import Problem
 from .scene import Scene, SceneError, estimate_memory_bytes, load_scene
@@ -101,7 +100,7 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     log(stats.multigrid)
     P = solution.densities()
     diag = check(lattice, P, problem.background, problem.applied_force())
-    write(path, lattice, P, _root_attributes(scene, problem, lattice),
+    write(path, lattice, P, _root_attributes(scene, problem, lattice, stats.options),
           _solver_attributes(stats, diag),
           {"residual_history": np.asarray(stats.residual_history, dtype=float),
            "linear_iterations_per_step": np.asarray(stats.linear_iterations_per_step,
@@ -115,11 +114,11 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     return RunResult(scene, path, stats, diag)
 
 
-def _root_attributes(scene: Scene, problem: Problem, lattice: Lattice) -> dict:
+def _root_attributes(scene: Scene, problem: Problem, lattice: Lattice,
+                     options: dict[str, str]) -> dict:
     import h5py
     import mpi4py
     mpi = lattice.da.getComm().tompi4py()
-    options = options_in_force()
     return {
         "schema_version": SCHEMA_VERSION,
         "scene": scene.to_toml(),

@@ -18,7 +18,7 @@ from petsc4py import PETSc
 from .assembly import Discretisation
 from .lattice import Lattice
 from .multigrid import LatticeMultigrid
-from .options import fcm_option, solver_options, unused_options
+from .options import fcm_option, options_in_force, solver_options, unused_options
 from .problem import Problem
 
 SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
@@ -51,6 +51,7 @@ class SolveStats:
     unknowns: int = 0
     multigrid: str = ""
     unused_options: list[str] = field(default_factory=list)
+    options: dict[str, str] = field(default_factory=dict)   # every option in force
 
 
 @dataclass
@@ -77,6 +78,7 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
     with solver_options(scene_options, problem.linear) as defaults:
         solution = _solve(problem, lattice, initial, log)
         unused = unused_options()
+        solution.stats.options = options_in_force()
         solution.stats.unused_options = sorted(set(unused or []) - defaults)
     if not solution.stats.converged:
         s = solution.stats

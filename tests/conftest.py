@@ -1,0 +1,49 @@
+"""Shared fixtures: scenes on disk, and running ``fcm-run`` as a user would (also under mpirun)."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
+           "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMP_NUM_THREADS": "1"}
+
+
+def scene_text(width=10.0, depth=5.0, spacing=0.5, lateral="open", surface="traction",
+               effects=("splitting", "merging"), linearize=False, background=None,
+               loads=((5.0, 1.0, 90.0, 1.0),), solver=None, extra="") -> str:
+    """TOML text of a scene (loads as (x, force, angle, width) tuples)."""
+    lines = ["[domain]", f"width = {width}", f"depth = {depth}", f"spacing = {spacing}",
+             f'lateral = "{lateral}"', f'surface = "{surface}"', "", "[model]",
+             "effects = [" + ", ".join(f'"{e}"' for e in effects) + "]",
+             f"linearize = {'true' if linearize else 'false'}"]
+    if background is not None:
+        lines.append(f"background = {background}")
+    for x, f, a, w in loads:
+        lines += ["", "[[loads]]", f"x = {x}", f"force = {f}", f"angle = {a}", f"width = {w}"]
+    if solver:
+        lines += ["", "[solver]"] + [f"{k} = {v}" for k, v in solver.items()]
+    return "\n".join(lines) + "\n" + extra
+
+
+@pytest.fixture
+def write_scene(tmp_path):
+    def write(name="scene.toml", **kw) -> Path:
+        path = tmp_path / name
+        path.write_text(scene_text(**kw))
+        return path
+    return write
+
+
+def fcm_run(args, nprocs: int = 1, cwd=None, timeout=300) -> subprocess.CompletedProcess:
+    """Run ``fcm-run`` (under ``mpirun -n nprocs`` when nprocs > 1); capture its output."""
+    cmd = [sys.executable, "-m", "fcm_petsc.cli", *map(str, args)]
+    if nprocs > 1:
+        cmd = ["mpirun", "-n", str(nprocs), *cmd]
+    env = dict(os.environ, **MPI_ENV)
+    return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True,
+                          timeout=timeout)

@@ -1,0 +1,74 @@
+"""Residual and Jacobian of the lattice scheme: the Jacobian against finite differences,
+exact preallocation, and the residual of a uniform state."""
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from petsc4py import PETSc
+
+from fcm_petsc.assembly import Discretisation
+from fcm_petsc.lattice import Lattice
+from fcm_petsc.problem import Problem
+
+LOAD = SimpleNamespace(x=2.0, force=1.0, angle=70.0, width=0.6)
+CASES = [  # (surface, periodic, merging, linearized), on a 7 x 9 (non-square) lattice
+    ("traction", False, True, False), ("inflow", False, True, False),
+    ("traction", True, True, False), ("inflow", True, False, False),
+    ("traction", False, True, True), ("traction", False, False, False),
+]
+
+
+def discretisation(surface, periodic, merging, linearized, nz=7, nx=10, loads=(LOAD,)):
+    lattice = Lattice(nz, nx, 0.5, periodic, PETSc.COMM_WORLD)
+    bg = np.ones(6) if merging else np.zeros(6)
+    return Discretisation(lattice, Problem(bg, 1.0, merging, linearized, surface, loads))
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_jacobian_matches_finite_differences(case):
+    d = discretisation(*case)
+    L = d.lattice
+    X, Xl = L.da.createGlobalVec(), L.da.createLocalVec()
+    rng = np.random.default_rng(7)
+    X.setArray(1.0 + 0.3 * rng.random(X.getLocalSize()))
+    A = d.create_matrix()
+    d.assemble_jacobian(L.to_local(X, Xl).copy(), A)
+    dX = X.duplicate()
+    dX.setArray(rng.standard_normal(X.getLocalSize()))
+    eps = 1e-6
+
+    def F(s):
+        Y = X.copy()
+        Y.axpy(s, dX)
+        return d.residual(L.to_local(Y, Xl).copy()).ravel()
+
+    fd = (F(eps) - F(-eps)) / (2 * eps)
+    Jd = A.createVecLeft()
+    A.mult(dX, Jd)
+    # central differences of a quadratic residual are exact up to round-off ~ 1e-16/eps
+    assert np.max(np.abs(Jd.getArray() - fd)) < 1e-7 * max(1.0, np.max(np.abs(fd)))
+
+
+@pytest.mark.parametrize("merging, per_row", [(True, 10), (False, 6)])
+def test_jacobian_is_preallocated_exactly(merging, per_row):
+    d = discretisation("traction", False, merging, False, nz=9, nx=12)
+    A = d.create_matrix()
+    L = d.lattice
+    X = L.da.createGlobalVec()
+    X.set(1.0)
+    d.assemble_jacobian(L.to_local(X, L.da.createLocalVec()).copy(), A)
+    info = A.getInfo()
+    assert info["nz_allocated"] == info["nz_used"]
+    # interior rows couple to the scheme's offsets at the node and at one upstream node
+    assert info["nz_used"] <= per_row * A.getSize()[0]
+    assert info["nz_used"] < 0.2 * (6 * 9) * A.getSize()[0]   # DMDA box pattern: 54 per row
+
+
+def test_background_without_loads_is_an_exact_discrete_solution():
+    for surface in ("traction", "inflow"):
+        d = discretisation(surface, False, True, False, loads=())
+        L = d.lattice
+        X = L.da.createGlobalVec()
+        X.set(1.0)
+        F = d.residual(L.to_local(X, L.da.createLocalVec()).copy())
+        assert np.max(np.abs(F)) < 1e-13

@@ -1,0 +1,22 @@
+"""Lattice geometry (numpy only): sizes, coordinates, upstream nodes."""
+import numpy as np
+import pytest
+
+from fcm_petsc import geometry, model
+
+
+def test_sizes_follow_the_conventions():
+    assert geometry.lattice_shape(60.0, 30.0, 0.25, False) == (140, 241)
+    assert geometry.lattice_shape(60.0, 30.0, 0.25, True) == (140, 240)
+
+
+@pytest.mark.parametrize("k", range(6))
+def test_upstream_node_is_one_spacing_back_along_the_chain(k):
+    h = 0.5
+    nz, nx = 7, 9
+    x, z = geometry.node_coordinates(nz, nx, h)
+    j, i = np.meshgrid(np.arange(1, nz - 1), np.arange(1, nx - 1), indexing="ij")
+    dj, di = geometry.upstream_offsets(k, j % 2)
+    ux, uz = x[j + dj, i + di], z[j + dj, i + di]
+    n = model.DIRECTIONS[k]
+    assert np.allclose(ux, x[j, i] - h * n[0]) and np.allclose(uz, z[j, i] - h * n[1])

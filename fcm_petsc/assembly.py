@@ -4,11 +4,22 @@ Every upstream point ``r - h n_k`` of a node ``r`` is a lattice node ``u``, so t
 along each chain is exact and only the source is integrated, by the trapezoidal rule
 (second order, no cross-wind diffusion).  Row ``k`` of node ``r`` is
 
-    F_k(r) = (U_k(r) - U_k(u)) / h - ½ [S_k(U(r)) + S_k(U(u))]      (upstream node inside)
+    F_k(r) = (U_k(r) - U_k(u)) / h - θ S_k(U(r)) - (1 - θ) S_k(U(u))   (upstream node inside)
     F_k(r) = (U_k(r) - inflow_k) / h                               (enters through bottom / side)
     F_k(r) = (U_k(r) + γ U_m(r) - b_k(x)) / h                      (k = 4, 5 on the surface)
 
-(surface rows: see :mod:`fcm_petsc.problem`).  Every row is scaled by ``1/h`` so the
+(surface rows: see :mod:`fcm_petsc.problem`).  The scheme (scene key ``[numerics] scheme``)
+fixes θ along each characteristic:
+
+* ``second-order``: θ = ½, the trapezoidal rule: second order, no cross-wind diffusion;
+* ``first-order``: θ = 1, backward Euler: every loss is implicit and every gain
+  non-negative, so the update never turns a non-negative upstream state negative;
+* ``positive``: θ = max(½, 1 - 1/(h r_k(u))) with ``r_k = -∂S_k/∂P_k`` the local loss
+  rate at the upstream node.  The coefficient of ``P_k(u)``, ``1/h - (1 - θ) r_k(u)``, is
+  then never negative; where ``h r ≤ 2`` (the mean free path resolved) θ = ½ and the scheme
+  is the trapezoidal one, so second order survives wherever the solution is resolved.
+
+Every row is scaled by ``1/h`` so the
 operator's rows have one scale on every level of a multigrid hierarchy.  The Jacobian is
 preallocated exactly, with the sparsity of the scene's effects.
 """
@@ -20,13 +31,16 @@ from petsc4py import PETSc
 from .lattice import Lattice
 from .model import NDIR
 from .problem import SURFACE_CHAINS, SURFACE_PARTNER, Problem
+from .scene import SCHEMES
 
 
 class Discretisation:
     """The scheme of the module docstring for one ``problem`` on one ``lattice``."""
 
-    def __init__(self, lattice: Lattice, problem: Problem):
-        self.lattice, self.problem = lattice, problem
+    def __init__(self, lattice: Lattice, problem: Problem, scheme: str = "second-order"):
+        if scheme not in SCHEMES:
+            raise ValueError(f"unknown scheme {scheme!r}; expected one of {SCHEMES}")
+        self.lattice, self.problem, self.scheme = lattice, problem, scheme
         L = lattice
         self.surface_rows = {k: np.flatnonzero(L.surface) for k in SURFACE_CHAINS}
         inflow = {k: ~L.interior[k] for k in range(NDIR)}
@@ -50,7 +64,8 @@ class Discretisation:
         F = np.empty((own.size, NDIR))
         for k in range(NDIR):
             up = L.upstream[k]
-            F[:, k] = (U[own, k] - U[up, k]) / h - 0.5 * (S[own, k] + S[up, k])
+            theta = self.theta(U, k)[0]
+            F[:, k] = (U[own, k] - U[up, k]) / h - theta * S[own, k] - (1 - theta) * S[up, k]
             rows = self.inflow_rows[k]
             F[rows, k] = (U[own[rows], k] - pb.inflow_state[k]) / h
         gamma = pb.surface_coupling
@@ -60,19 +75,33 @@ class Discretisation:
             F[rows, k] = (U[own[rows], k] + gamma * U[own[rows], m] - self.surface_rhs[k]) / h
         return F
 
+    def theta(self, U: np.ndarray, k: int) -> tuple[np.ndarray | float, np.ndarray | float]:
+        """θ of chain ``k`` at every owned node, and ``∂θ/∂r`` (r the upstream loss rate)."""
+        if self.scheme == "second-order":
+            return 0.5, 0.0
+        if self.scheme == "first-order":
+            return 1.0, 0.0
+        hr = self.lattice.h * self.problem.loss_rate(U[self.lattice.upstream[k]], k)
+        limited = hr > 2.0
+        theta = np.where(limited, 1.0 - 1.0 / np.where(limited, hr, 1.0), 0.5)
+        dtheta_dr = np.where(limited, self.lattice.h / np.where(limited, hr, 1.0) ** 2, 0.0)
+        return theta, dtheta_dr
+
     # -- Jacobian ------------------------------------------------------------------------
     def _build_pattern(self) -> None:
         """Row/column global indices of every Jacobian entry, padded to one width with -1."""
         L, pb = self.lattice, self.problem
         offsets = pb.coupled_offsets()
-        width = 2 * len(offsets)
+        up_offsets = (0,) if self.scheme == "first-order" else offsets
+        width = len(offsets) + len(up_offsets)
         own = L.owned
         rows, cols = [], []
         for k in range(NDIR):
             r = self.interior_rows[k]
             m = [(k + o) % NDIR for o in offsets]
+            m_up = [(k + o) % NDIR for o in up_offsets]
             c_here = L.global_dof(own[r][:, None], np.array(m)[None, :])
-            c_up = L.global_dof(L.upstream[k][r][:, None], np.array(m)[None, :])
+            c_up = L.global_dof(L.upstream[k][r][:, None], np.array(m_up)[None, :])
             rows.append(L.global_dof(own[r], k))
             cols.append(np.hstack([c_here, c_up]))
             r = self.inflow_rows[k]
@@ -87,7 +116,7 @@ class Discretisation:
             cols.append(_pad(np.stack(c, axis=1), width))
         self._rows = np.concatenate(rows).astype(PETSc.IntType)
         self._cols = np.concatenate(cols).astype(PETSc.IntType)
-        self._offsets = offsets
+        self._offsets, self._up_offsets, self._width = offsets, up_offsets, width
 
     def create_matrix(self) -> PETSc.Mat:
         """An AIJ matrix preallocated exactly for this Jacobian."""
@@ -109,15 +138,22 @@ class Discretisation:
         """Entries matching the pattern of :meth:`_build_pattern`, for state ``U``."""
         L, h, pb = self.lattice, self.lattice.h, self.problem
         A = pb.source_jacobian(U)
+        S = pb.source(U) if self.scheme == "positive" else None
         own = L.owned
-        width = 2 * len(self._offsets)
+        width = self._width
         vals = []
         for k in range(NDIR):
             r = self.interior_rows[k]
+            up = L.upstream[k][r]
             m = np.array([(k + o) % NDIR for o in self._offsets])
-            delta = (m == k) / h
-            v_here = delta[None, :] - 0.5 * A[own[r], k][:, m]
-            v_up = -delta[None, :] - 0.5 * A[L.upstream[k][r], k][:, m]
+            m_up = np.array([(k + o) % NDIR for o in self._up_offsets])
+            theta, dtheta_dr = (np.broadcast_to(t, own.shape)[r] for t in self.theta(U, k))
+            v_here = (m == k)[None, :] / h - theta[:, None] * A[own[r], k][:, m]
+            v_up = -1.0 * (m_up == k)[None, :] / h - (1 - theta)[:, None] * A[up, k][:, m_up]
+            if S is not None:
+                # θ depends on the upstream loss rate: ∂F/∂U_m(u) += (S(u) - S(r)) ∂θ/∂r ∂r/∂U_m
+                dr = pb.loss_rate_jacobian(U[up], k)[:, m_up]
+                v_up += ((S[up, k] - S[own[r], k]) * dtheta_dr)[:, None] * dr
             vals.append(np.hstack([v_here, v_up]))
             vals.append(_pad(np.full((self.inflow_rows[k].size, 1), 1.0 / h), width, 0.0))
         for k in SURFACE_CHAINS:

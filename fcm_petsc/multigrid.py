@@ -120,7 +120,7 @@ class LatticeMultigrid:
             coarse = coarse_lattice(lat)
             if coarse is None:
                 break
-            self.levels.insert(0, Discretisation(coarse, fine.problem))
+            self.levels.insert(0, Discretisation(coarse, fine.problem, fine.scheme))
         n = len(self.levels)
         self.interp = [None] + [interpolation(self.levels[l - 1].lattice, self.levels[l].lattice)
                                 for l in range(1, n)]

@@ -83,6 +83,21 @@ class Problem:
             return np.broadcast_to(self._A_background, U.shape + (model.NDIR,))
         return model.source_jacobian(U, self.merge_weight, self.merging)
 
+    def loss_rate(self, U: np.ndarray, k: int) -> np.ndarray:
+        """``r_k = -∂S_k/∂P_k`` at states ``U`` (rows): the rate at which chain ``k`` is lost."""
+        if self.linearized:
+            return np.full(U.shape[0], -self._A_background[k, k])
+        r = 1.0 + (self.merge_weight * (U[:, (k + 2) % 6] + U[:, (k - 2) % 6])
+                   if self.merging else 0.0)
+        return np.broadcast_to(r, U.shape[:1])
+
+    def loss_rate_jacobian(self, U: np.ndarray, k: int) -> np.ndarray:
+        """``∂r_k/∂U_m`` at states ``U``, shape ``(len(U), 6)``."""
+        d = np.zeros((U.shape[0], model.NDIR))
+        if self.merging and not self.linearized:
+            d[:, [(k + 2) % 6, (k - 2) % 6]] = self.merge_weight
+        return d
+
     def coupled_offsets(self) -> tuple[int, ...]:
         """Offsets ``m - k`` (mod 6) for which ``dS_k/dP_m`` can be non-zero."""
         return (0, 1, -1, 2, -2) if self.merging else (0, 1, -1)

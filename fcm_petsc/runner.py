@@ -95,7 +95,7 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     log(f"fcm-petsc {__version__}: {scene.source}: {nz} x {nx} lattice, spacing "
         f"{scene.domain.spacing:g}, {6 * nz * nx:,} unknowns, {comm.getSize()} rank(s)")
     lattice = Lattice(nz, nx, scene.domain.spacing, scene.domain.periodic, comm)
-    solution = solve(problem, lattice, scene.solver, log=log)
+    solution = solve(problem, lattice, scene.solver, log=log, scheme=scene.numerics.scheme)
     stats = solution.stats
     log(stats.multigrid)
     P = solution.densities()

@@ -24,7 +24,7 @@ from fcm_petsc import model as fcm_model
 from fcm_petsc.geometry import ROW_FACTOR, lattice_shape
 
 #: Discretisations the solver knows; ``[numerics] scheme`` must be one of them.
-SCHEMES = ("second-order",)
+SCHEMES = ("second-order", "first-order", "positive")
 #: Terms of the source ``S(P)`` a scene may switch on, in canonical order.
 EFFECTS = ("splitting", "merging")
 LATERAL = ("open", "periodic")

@@ -69,14 +69,15 @@ class Solution:
 
 def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
           initial: Callable[[Lattice, PETSc.Vec], None] | None = None,
-          log: Callable[[str], None] = lambda line: None) -> Solution:
+          log: Callable[[str], None] = lambda line: None,
+          scheme: str = "second-order") -> Solution:
     """Solve ``problem`` on ``lattice``; raise :class:`SolveError` if it does not converge.
 
     ``initial(lattice, U)`` may fill the initial guess; the default is the inflow state
     (the background, or zero when linearised).
     """
     with solver_options(scene_options, problem.linear) as defaults:
-        solution = _solve(problem, lattice, initial, log)
+        solution = _solve(problem, lattice, initial, log, scheme)
         unused = unused_options()
         solution.stats.options = options_in_force()
         solution.stats.unused_options = sorted(set(unused or []) - defaults)
@@ -89,10 +90,10 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
     return solution
 
 
-def _solve(problem: Problem, lattice: Lattice, initial, log) -> Solution:
+def _solve(problem: Problem, lattice: Lattice, initial, log, scheme: str) -> Solution:
     t0 = time.perf_counter()
     stats = SolveStats(linear_problem=problem.linear, unknowns=lattice.unknowns)
-    disc = Discretisation(lattice, problem)
+    disc = Discretisation(lattice, problem, scheme)
     comm = lattice.da.getComm()
     J = disc.create_matrix()
     X = lattice.da.createGlobalVec()

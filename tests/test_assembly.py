@@ -11,17 +11,20 @@ from fcm_petsc.lattice import Lattice
 from fcm_petsc.problem import Problem
 
 LOAD = SimpleNamespace(x=2.0, force=1.0, angle=70.0, width=0.6)
-CASES = [  # (surface, periodic, merging, linearized), on a 7 x 9 (non-square) lattice
-    ("traction", False, True, False), ("inflow", False, True, False),
-    ("traction", True, True, False), ("inflow", True, False, False),
-    ("traction", False, True, True), ("traction", False, False, False),
+CASES = [  # (surface, periodic, merging, linearized, scheme), on a 7 x 10 lattice
+    ("traction", False, True, False, "second-order"), ("inflow", False, True, False, "second-order"),
+    ("traction", True, True, False, "second-order"), ("inflow", True, False, False, "second-order"),
+    ("traction", False, True, True, "second-order"), ("traction", False, False, False, "second-order"),
+    ("traction", False, True, False, "first-order"), ("inflow", True, True, False, "positive"),
+    ("traction", False, True, False, "positive"), ("traction", False, True, True, "positive"),
 ]
 
 
-def discretisation(surface, periodic, merging, linearized, nz=7, nx=10, loads=(LOAD,)):
+def discretisation(surface, periodic, merging, linearized, scheme="second-order", nz=7, nx=10,
+                   loads=(LOAD,)):
     lattice = Lattice(nz, nx, 0.5, periodic, PETSc.COMM_WORLD)
     bg = np.ones(6) if merging else np.zeros(6)
-    return Discretisation(lattice, Problem(bg, 1.0, merging, linearized, surface, loads))
+    return Discretisation(lattice, Problem(bg, 1.0, merging, linearized, surface, loads), scheme)
 
 
 @pytest.mark.parametrize("case", CASES)
@@ -30,7 +33,8 @@ def test_jacobian_matches_finite_differences(case):
     L = d.lattice
     X, Xl = L.da.createGlobalVec(), L.da.createLocalVec()
     rng = np.random.default_rng(7)
-    X.setArray(1.0 + 0.3 * rng.random(X.getLocalSize()))
+    # densities up to 4: h × loss rate reaches 4.5, so the positive scheme limits θ somewhere
+    X.setArray(0.5 + 3.5 * rng.random(X.getLocalSize()))
     A = d.create_matrix()
     d.assemble_jacobian(L.to_local(X, Xl).copy(), A)
     dX = X.duplicate()
@@ -49,9 +53,11 @@ def test_jacobian_matches_finite_differences(case):
     assert np.max(np.abs(Jd.getArray() - fd)) < 1e-7 * max(1.0, np.max(np.abs(fd)))
 
 
-@pytest.mark.parametrize("merging, per_row", [(True, 10), (False, 6)])
-def test_jacobian_is_preallocated_exactly(merging, per_row):
-    d = discretisation("traction", False, merging, False, nz=9, nx=12)
+@pytest.mark.parametrize("merging, scheme, per_row", [(True, "second-order", 10),
+                                                      (False, "second-order", 6),
+                                                      (True, "first-order", 6)])
+def test_jacobian_is_preallocated_exactly(merging, scheme, per_row):
+    d = discretisation("traction", False, merging, False, scheme, nz=9, nx=12)
     A = d.create_matrix()
     L = d.lattice
     X = L.da.createGlobalVec()

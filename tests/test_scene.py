@@ -174,12 +174,14 @@ def test_anisotropic_families_accepted_with_merging_at_unit_weight():
     assert _read(MINIMAL + f"[model]\nbackground = {explicit}\n").model.background_spec == explicit
 
 
-def test_schemes_can_be_extended(monkeypatch):
-    text = MINIMAL + '[numerics]\nscheme = "first-order"\n'
-    with pytest.raises(SceneError):
-        _read(text)
-    monkeypatch.setattr(scene, "SCHEMES", scene.SCHEMES + ("first-order",))
-    assert _read(text).numerics.scheme == "first-order"
+@pytest.mark.parametrize("name", ["second-order", "first-order", "positive"])
+def test_every_scheme_is_accepted(name):
+    assert _read(MINIMAL + f'[numerics]\nscheme = "{name}"\n').numerics.scheme == name
+
+
+def test_unknown_scheme_is_refused_with_the_choices():
+    with pytest.raises(SceneError, match="one of"):
+        _read(MINIMAL + '[numerics]\nscheme = "third-order"\n')
 
 
 DELETE = object()
@@ -276,7 +278,7 @@ FAILURES = [
     ({("solver",): 3}, ["[solver]: must be a table"]),
     ({("output", "file"): ""}, ["[output] file = \"\"", "empty"]),
     ({("output", "file"): 3}, ["[output] file = 3", "string"]),
-    ({("numerics", "scheme"): "first-order"}, ["[numerics] scheme = \"first-order\"", "one of"]),
+    ({("numerics", "scheme"): "upwind"}, ["[numerics] scheme = \"upwind\"", "one of"]),
     ({("numerics",): []}, ["[numerics]: must be a table"]),
     ({("domian",): {}}, ["[domian]: unknown table (did you mean [domain]?)"]),
     ({("load",): []}, ["[load]: unknown table (did you mean [[loads]]?)"]),

@@ -25,6 +25,8 @@ preallocated exactly, with the sparsity of the scene's effects.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from petsc4py import PETSc
 
@@ -50,9 +52,13 @@ class Discretisation:
         self.interior_rows = {k: np.flatnonzero(L.interior[k]) for k in range(NDIR)}
         x_surface = (np.arange(L.nx)) * L.h           # row 0 is unshifted
         period = L.nx * L.h if L.periodic else None
-        rhs = problem.surface_rhs(x_surface, L.h, period)
         cols = L.cols[L.surface]
-        self.surface_rhs = {k: rhs[k][cols] for k in SURFACE_CHAINS}
+        loaded = problem.surface_rhs(x_surface, L.h, period)
+        unloaded = replace(problem, loads=()).surface_rhs(x_surface, L.h, period)
+        self._rhs_unloaded = {k: unloaded[k][cols] for k in SURFACE_CHAINS}
+        self._rhs_loads = {k: (loaded[k] - unloaded[k])[cols] for k in SURFACE_CHAINS}
+        #: fraction of the scene's loads applied (load continuation steps it up to 1)
+        self.load_factor = 1.0
         self._build_pattern()
 
     # -- residual ------------------------------------------------------------------------
@@ -72,8 +78,12 @@ class Discretisation:
         for k in SURFACE_CHAINS:
             rows = self.surface_rows[k]
             m = SURFACE_PARTNER[k]
-            F[rows, k] = (U[own[rows], k] + gamma * U[own[rows], m] - self.surface_rhs[k]) / h
+            F[rows, k] = (U[own[rows], k] + gamma * U[own[rows], m] - self.surface_rhs(k)) / h
         return F
+
+    def surface_rhs(self, k: int) -> np.ndarray:
+        """``b_k`` at this rank's surface nodes for the current load factor."""
+        return self._rhs_unloaded[k] + self.load_factor * self._rhs_loads[k]
 
     def theta(self, U: np.ndarray, k: int) -> tuple[np.ndarray | float, np.ndarray | float]:
         """θ of chain ``k`` at every owned node, and ``∂θ/∂r`` (r the upstream loss rate)."""

@@ -4,6 +4,8 @@ The program's own flags are taken out of the argument list; everything else goes
 ``petsc4py.init`` (this is the only place PETSc is initialised), so ``-snes_monitor``,
 ``-ksp_type``, ``-pc_type``, ``-log_view`` and every other PETSc option work.
 
+``--initial-guess FILE`` starts Newton from an earlier output's densities.
+
 Exit status: 0 converged and physical; 2 bad scene or usage (nothing written); 3 converged
 but some density is negative beyond round-off (file kept, ``physical = false``); 4 not
 converged (no file); 5 output could not be written.
@@ -13,8 +15,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-USAGE = "fcm-run SCENE.toml [-o FILE] [--overwrite] [PETSc options...]"
-OWN_WITH_VALUE = ("-o", "--output")
+USAGE = "fcm-run SCENE.toml [-o FILE] [--overwrite] [--initial-guess FILE] [PETSc options...]"
+OWN_WITH_VALUE = ("-o", "--output", "--initial-guess")
 OWN_FLAGS = ("--overwrite", "-h", "--help", "--version")
 
 
@@ -33,7 +35,7 @@ def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
         if a in OWN_WITH_VALUE:
             own += argv[i:i + 2]
             i += 2
-        elif a in OWN_FLAGS or a.startswith("--output="):
+        elif a in OWN_FLAGS or a.startswith(("--output=", "--initial-guess=")):
             own.append(a)
             i += 1
         elif a.startswith("-") and len(a) > 1:
@@ -59,6 +61,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("scene", help="scene file (TOML)")
     p.add_argument("-o", "--output", help="output HDF5 file (default: the scene's [output] file)")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
+    p.add_argument("--initial-guess", metavar="FILE",
+                   help="start Newton from the densities of an earlier output (any lattice)")
     p.add_argument("--version", action="version", version=_version())
     return p
 
@@ -77,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
 
+    from .initial import InitialGuessError
     from .output import OutputError
     from .runner import EXIT_NOT_CONVERGED, EXIT_UNPHYSICAL, run
     from .scene import SceneError
@@ -85,12 +90,13 @@ def main(argv: list[str] | None = None) -> int:
     comm = PETSc.COMM_WORLD
     status = 0
     try:
-        result = run(args.scene, args.output, overwrite=args.overwrite, comm=comm)
+        result = run(args.scene, args.output, overwrite=args.overwrite,
+                     initial_guess=args.initial_guess, comm=comm)
         warn_unused(result.stats.unused_options)
         if result.status == EXIT_UNPHYSICAL:
             _error(f"{result.diagnostics.message()}; kept {result.path} with physical = false")
         status = result.status
-    except SceneError as exc:
+    except (SceneError, InitialGuessError) as exc:
         _error(str(exc))
         status = 2
     except OutputError as exc:

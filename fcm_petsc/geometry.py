@@ -45,3 +45,51 @@ def upstream_offsets(k: int, row_parity: np.ndarray) -> tuple[int, np.ndarray]:
     dj = 1 if k in (1, 2) else -1
     di = p - 1 if k in (1, 5) else p
     return dj, di
+
+
+_TOL = 1e-9
+
+
+def lattice_interpolate(field: np.ndarray, x: np.ndarray, z: np.ndarray, spacing: float,
+                        periodic: bool, first_row: int = 0) -> np.ndarray:
+    """Piecewise-linear interpolation of a lattice field on the lattice triangles.
+
+    ``field`` holds rows ``first_row .. first_row + len(field) - 1`` of the lattice (all
+    ``nx`` nodes of each), with any trailing axes (e.g. the six chains).  Between rows j and
+    j+1 the strip is cut into the lattice's equilateral triangles and the value is the
+    barycentric combination of the triangle's three nodes (exact at nodes and for affine
+    fields).  Points outside the rows held give NaN; with ``periodic`` x is wrapped with
+    period ``nx·h``.
+    """
+    nz, nx = field.shape[:2]
+    x = np.asarray(x, dtype=float)
+    r = np.asarray(z, dtype=float) / (spacing * ROW_FACTOR) - first_row
+    inside = (r >= -_TOL) & (r <= nz - 1 + _TOL)
+    j = np.clip(np.floor(r).astype(int), 0, nz - 2)
+    t = np.clip(r - j, 0.0, 1.0)
+    parity = (j + first_row) % 2
+    # Shear so that node i of both rows j and j+1 sits at column i: row j+1 is shifted by
+    # +h/2 (j even) or -h/2 (j odd) relative to row j.
+    shift = 0.5 - parity
+    column = x / spacing - 0.5 * parity - shift * t
+    if periodic:
+        i = np.floor(column).astype(int)
+        a = column - i
+        i0, i1 = i % nx, (i + 1) % nx
+    else:
+        inside &= (column >= -_TOL) & (column <= nx - 1 + _TOL)
+        i0 = np.clip(np.floor(column).astype(int), 0, nx - 2)
+        a = np.clip(column - i0, 0.0, 1.0)
+        i1 = i0 + 1
+    f00, f10 = field[j, i0], field[j, i1]
+    f01, f11 = field[j + 1, i0], field[j + 1, i1]
+    extra = (np.newaxis,) * (field.ndim - 2)
+    a, t, inside, parity = (v[(...,) + extra] for v in (a, t, inside, parity))
+    # j even: the cell's diagonal joins (i+1, j) and (i, j+1); j odd: (i, j) and (i+1, j+1).
+    even = np.where(a + t <= 1.0,
+                    f00 + a * (f10 - f00) + t * (f01 - f00),
+                    f11 + (1.0 - a) * (f01 - f11) + (1.0 - t) * (f10 - f11))
+    odd = np.where(a >= t,
+                   f00 + a * (f10 - f00) + t * (f11 - f10),
+                   f00 + t * (f01 - f00) + a * (f11 - f01))
+    return np.where(inside, np.where(parity == 0, even, odd), np.nan)

@@ -18,6 +18,7 @@ from petsc4py import PETSc
 
 from . import __version__, model
 from .diagnostics import Diagnostics, check
+from .initial import from_file
 from .lattice import Lattice
 from .output import SCHEMA_VERSION, OutputError, check_writable, write
 from .problem import Problem
@@ -74,9 +75,13 @@ def check_memory(scene: Scene, comm: PETSc.Comm) -> None:
 
 
 def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = None, *,
-        overwrite: bool = False, comm: PETSc.Comm | None = None,
+        overwrite: bool = False, initial_guess: str | os.PathLike | None = None,
+        comm: PETSc.Comm | None = None,
         log: Callable[[str], None] = rank0_print) -> RunResult:
     """Solve ``scene`` (a Scene or a scene file) and write its output files.
+
+    ``initial_guess`` names an earlier output whose densities start Newton (same lattice,
+    or interpolated from another one); it is recorded in the output.
 
     Raises :class:`~fcm_petsc.scene.SceneError` (bad scene, before anything is allocated),
     :class:`~fcm_petsc.output.OutputError` (the file cannot or may not be written: checked
@@ -92,15 +97,17 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     check_memory(scene, comm)
     nz, nx = scene.domain.shape
     problem = Problem.from_scene(scene)
+    initial = None if initial_guess is None else from_file(initial_guess, problem)
     log(f"fcm-petsc {__version__}: {scene.source}: {nz} x {nx} lattice, spacing "
         f"{scene.domain.spacing:g}, {6 * nz * nx:,} unknowns, {comm.getSize()} rank(s)")
     lattice = Lattice(nz, nx, scene.domain.spacing, scene.domain.periodic, comm)
-    solution = solve(problem, lattice, scene.solver, log=log, scheme=scene.numerics.scheme)
+    solution = solve(problem, lattice, scene.solver, initial=initial, log=log,
+                     scheme=scene.numerics.scheme)
     stats = solution.stats
     log(stats.multigrid)
     P = solution.densities()
     diag = check(lattice, P, problem.background, problem.applied_force())
-    write(path, lattice, P, _root_attributes(scene, problem, lattice, stats.options),
+    write(path, lattice, P, _root_attributes(scene, problem, lattice, stats.options, initial_guess),
           _solver_attributes(stats, diag),
           {"residual_history": np.asarray(stats.residual_history, dtype=float),
            "linear_iterations_per_step": np.asarray(stats.linear_iterations_per_step,
@@ -115,7 +122,7 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
 
 
 def _root_attributes(scene: Scene, problem: Problem, lattice: Lattice,
-                     options: dict[str, str]) -> dict:
+                     options: dict[str, str], initial_guess) -> dict:
     import h5py
     import mpi4py
     mpi = lattice.da.getComm().tompi4py()
@@ -138,6 +145,7 @@ def _root_attributes(scene: Scene, problem: Problem, lattice: Lattice,
         "git_commit": mpi.bcast(_git_commit() if mpi.rank == 0 else None, root=0),
         "petsc_options": " ".join(f"-{k} {v}".rstrip() for k, v in sorted(options.items())),
         "command_line": " ".join(sys.argv),
+        "initial_guess": "" if initial_guess is None else str(Path(initial_guess).resolve()),
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
 

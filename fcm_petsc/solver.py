@@ -25,6 +25,37 @@ SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.i
 KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isupper()}
 
 
+def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStats",
+                      log) -> bool:
+    """Load continuation: reach the full load through solved fractions of it.
+
+    Each step starts Newton from the last converged state; a failed step is retried with a
+    quarter of the increment, a successful one doubles it.  ``-fcm_continuation_steps``
+    bounds the number of attempts, ``-fcm_continuation_min_step`` the smallest increment.
+    """
+    done, step = 0.0, float(fcm_option("fcm_continuation_first_step"))
+    min_step = float(fcm_option("fcm_continuation_min_step"))
+    last = start.copy()
+    for _ in range(int(fcm_option("fcm_continuation_steps"))):
+        target = min(1.0, done + step)
+        last.copy(X)
+        log(f"load continuation: load factor {target:.4g} (last converged {done:.4g})")
+        ok = attempt(target, X)
+        stats.continuation.append((target, ok))
+        if ok:
+            done, step = target, 2.0 * step
+            X.copy(last)
+            if done >= 1.0:
+                return True
+        else:
+            step *= 0.25
+            if step < min_step:
+                break
+    last.copy(X)
+    stats.load_reached = done
+    return False
+
+
 class SolveError(RuntimeError):
     """The nonlinear or linear solver failed; carries PETSc's reasons and the counts."""
 
@@ -52,6 +83,8 @@ class SolveStats:
     multigrid: str = ""
     unused_options: list[str] = field(default_factory=list)
     options: dict[str, str] = field(default_factory=dict)   # every option in force
+    continuation: list[tuple[float, bool]] = field(default_factory=list)  # (load factor, ok)
+    load_reached: float = 1.0    # fraction of the load solved when continuation gave up
 
 
 @dataclass
@@ -83,10 +116,13 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
         solution.stats.unused_options = sorted(set(unused or []) - defaults)
     if not solution.stats.converged:
         s = solution.stats
+        stalled = (f"; load continuation stalled at {100 * s.load_reached:.3g} % of the load "
+                   f"after {len(s.continuation)} steps (no solution nearby: a load the "
+                   "surface condition cannot carry?)" if s.continuation else "")
         raise SolveError(
             f"solver did not converge: SNES {s.reason}, linear solver {s.linear_reason}, "
             f"{s.newton_iterations} Newton steps, {s.linear_iterations} linear "
-            f"iterations, last residual {s.final_residual:.3e}", s)
+            f"iterations, last residual {s.final_residual:.3e}{stalled}", s)
     return solution
 
 
@@ -143,24 +179,31 @@ def _solve(problem: Problem, lattice: Lattice, initial, log, scheme: str) -> Sol
         log("linear scene: one linear solve (SNES ksponly), operator assembled once")
     stats.setup_seconds = time.perf_counter() - t0
     started[0] = time.perf_counter()
-    snes.solve(None, X)
-    stats.solve_seconds = time.perf_counter() - started[0]
 
-    snes_reason = snes.getConvergedReason()
-    ksp_reason = ksp.getConvergedReason()
-    stats.reason = SNES_REASONS.get(snes_reason, str(snes_reason))
-    stats.linear_reason = KSP_REASONS.get(ksp_reason, str(ksp_reason))
-    stats.newton_iterations = snes.getIterationNumber()
-    stats.linear_iterations = snes.getLinearSolveIterations()
+    def attempt(load_factor: float, x: PETSc.Vec) -> bool:
+        disc.load_factor = load_factor
+        snes.solve(None, x)
+        stats.newton_iterations += snes.getIterationNumber()
+        stats.linear_iterations += snes.getLinearSolveIterations()
+        stats.residual_history += [float(r) for r in snes.getConvergenceHistory()[0]]
+        stats.reason = SNES_REASONS.get(snes.getConvergedReason(), str(snes.getConvergedReason()))
+        kr = ksp.getConvergedReason()
+        stats.linear_reason = KSP_REASONS.get(kr, str(kr))
+        return snes.getConvergedReason() > 0 and (not problem.linear or kr > 0)
+
+    start = X.copy()
+    converged = attempt(1.0, X)
+    if not converged and not problem.linear and problem.loads:
+        converged = _continue_in_load(attempt, start, X, stats, log)
+    stats.solve_seconds = time.perf_counter() - started[0]
     if problem.linear:
         stats.linear_iterations_per_step = [ksp.getIterationNumber()]
+    disc.load_factor = 1.0
     function(snes, X, F)
     stats.final_residual = F.norm()
-    stats.residual_history = [float(r) for r in snes.getConvergenceHistory()[0]]
     if problem.linear:
         stats.residual_history.append(stats.final_residual)
-    stats.converged = snes_reason > 0 and (not problem.linear or ksp_reason > 0) and \
-        np.isfinite(stats.final_residual)
+    stats.converged = converged and np.isfinite(stats.final_residual)
     snes.destroy()
     J.destroy()
     return Solution(lattice, disc, X, stats)

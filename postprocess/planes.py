@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcm_petsc.geometry import ROW_FACTOR
+from fcm_petsc.geometry import ROW_FACTOR, lattice_interpolate
 
 from .elastic import elastic_normal_stress
 from .output_file import Load, OutputFile
@@ -52,46 +52,6 @@ def normal_stress_response(out: OutputFile, normal: tuple[float, float]) -> np.n
     s = out.stress
     return (nx * nx * (s["xx"] - bg["xx"]) + 2.0 * nx * nz * (s["xz"] - bg["xz"])
             + nz * nz * (s["zz"] - bg["zz"]))
-
-
-def lattice_interpolate(field: np.ndarray, x: np.ndarray, z: np.ndarray, spacing: float,
-                        periodic: bool) -> np.ndarray:
-    """Piecewise-linear interpolation of a lattice field (nz, nx) on the lattice triangles.
-
-    Between rows j and j+1 the strip is cut into the lattice's equilateral triangles and the value is
-    the barycentric combination of the triangle's three nodes (exact at nodes and for affine fields).
-    Points outside the lattice give NaN; with ``periodic`` x is wrapped with period ``nx·h``.
-    """
-    nz, nx = field.shape
-    x = np.asarray(x, dtype=float)
-    r = np.asarray(z, dtype=float) / (spacing * ROW_FACTOR)
-    inside = (r >= -_TOL) & (r <= nz - 1 + _TOL)
-    j = np.clip(np.floor(r).astype(int), 0, nz - 2)
-    t = np.clip(r - j, 0.0, 1.0)
-    parity = j % 2
-    # Shear so that node i of both rows j and j+1 sits at column i: row j+1 is shifted by
-    # +h/2 (j even) or -h/2 (j odd) relative to row j.
-    shift = 0.5 - parity
-    column = x / spacing - 0.5 * parity - shift * t
-    if periodic:
-        i = np.floor(column).astype(int)
-        a = column - i
-        i0, i1 = i % nx, (i + 1) % nx
-    else:
-        inside &= (column >= -_TOL) & (column <= nx - 1 + _TOL)
-        i0 = np.clip(np.floor(column).astype(int), 0, nx - 2)
-        a = np.clip(column - i0, 0.0, 1.0)
-        i1 = i0 + 1
-    f00, f10 = field[j, i0], field[j, i1]
-    f01, f11 = field[j + 1, i0], field[j + 1, i1]
-    # j even: the cell's diagonal joins (i+1, j) and (i, j+1); j odd: (i, j) and (i+1, j+1).
-    even = np.where(a + t <= 1.0,
-                    f00 + a * (f10 - f00) + t * (f01 - f00),
-                    f11 + (1.0 - a) * (f01 - f11) + (1.0 - t) * (f10 - f11))
-    odd = np.where(a >= t,
-                   f00 + a * (f10 - f00) + t * (f11 - f10),
-                   f00 + t * (f01 - f00) + a * (f11 - f01))
-    return np.where(inside, np.where(parity == 0, even, odd), np.nan)
 
 
 def horizontal_response(out: OutputFile, depth: float) -> Profile:

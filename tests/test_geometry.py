@@ -20,3 +20,19 @@ def test_upstream_node_is_one_spacing_back_along_the_chain(k):
     ux, uz = x[j + dj, i + di], z[j + dj, i + di]
     n = model.DIRECTIONS[k]
     assert np.allclose(ux, x[j, i] - h * n[0]) and np.allclose(uz, z[j, i] - h * n[1])
+
+
+def test_lattice_interpolation_of_a_row_slab_with_six_chains_is_exact_for_affine_fields():
+    h, nz, nx = 0.5, 9, 11
+    x, z = geometry.node_coordinates(nz, nx, h)
+    field = np.stack([2 * x - 3 * z + k for k in range(6)], axis=-1)
+    rows = slice(3, 7)
+    rng = np.random.default_rng(0)
+    px = rng.uniform(0.5, 4.5, 40)
+    pz = rng.uniform(3, 6, 40) * h * geometry.ROW_FACTOR
+    got = geometry.lattice_interpolate(field[rows], px, pz, h, False, first_row=3)
+    want = np.stack([2 * px - 3 * pz + k for k in range(6)], axis=-1)
+    assert np.allclose(got, want)
+    outside = geometry.lattice_interpolate(field[rows], np.array([1.0]), np.array([0.0]), h, False,
+                                           first_row=3)
+    assert np.isnan(outside).all()

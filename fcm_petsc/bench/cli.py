@@ -1,0 +1,194 @@
+"""``fcm-bench [STUDY ...] [--out DIR] [--quick] [options] [PETSc options]``.
+
+Studies: ``accuracy``, ``workprecision``, ``solvers``, ``workunits``, ``iterations``,
+``parallel``, ``report`` or ``all`` (the default: every study, then the report).  Run it under
+``mpirun -n 2`` to measure on two ranks; ``parallel`` needs at least two ranks and relaunches
+itself under ``mpirun -n 2`` when started on one.  This program's own flags are taken out of
+the argument list and the rest goes to ``petsc4py.init`` (the only place PETSc is initialised
+here): a PETSc option given on the command line applies to *every* run of every study.
+
+``OMP_NUM_THREADS`` defaults to 1 (set before PETSc loads).
+
+Exit status: 0 when every requested study ran (failing solvers are rows of its tables, not
+errors), 2 for bad usage, 1 for an internal error.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+
+STUDY_ORDER = ("accuracy", "workprecision", "solvers", "workunits", "iterations", "parallel",
+               "report")
+CHOICES = STUDY_ORDER + ("all",)
+OWN_WITH_VALUE = ("--out", "--repeats", "--time-limit", "--repeat-below", "--schemes",
+                  "--solvers", "--max-unknowns")
+OWN_FLAGS = ("--quick", "--no-figures", "--verbose", "-h", "--help")
+USAGE = ("fcm-bench [STUDY ...] [--out DIR] [--quick] [--repeats N] [--time-limit S] "
+         "[--repeat-below S] [--schemes A,B] [--solvers A,B] [--max-unknowns N] "
+         "[--no-figures] [--verbose] [PETSc options]")
+
+
+def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
+    """This program's arguments and PETSc's.  A PETSc option takes the next word as its
+    value unless that word starts with ``-`` or is a study name."""
+    own, petsc = [], []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        name = a.split("=", 1)[0]
+        if name in OWN_WITH_VALUE:
+            n = 1 if "=" in a else 2
+            own += argv[i:i + n]
+            i += n
+        elif a in OWN_FLAGS:
+            own.append(a)
+            i += 1
+        elif a.startswith("-") and len(a) > 1:
+            petsc.append(a)
+            if i + 1 < len(argv) and not argv[i + 1].startswith("-") \
+                    and argv[i + 1] not in CHOICES:
+                petsc.append(argv[i + 1])
+                i += 1
+            i += 1
+        else:
+            own.append(a)
+            i += 1
+    return own, petsc
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="fcm-bench", usage=USAGE,
+        description="Accuracy and cost of fcm-petsc: each study writes a CSV, a Markdown table "
+                    "and a PNG figure into --out. Unrecognised options go to PETSc.")
+    p.add_argument("studies", nargs="*", choices=CHOICES, metavar="STUDY",
+                   help=f"one or more of {', '.join(CHOICES)} (default: all)")
+    p.add_argument("--out", default="bench-out", help="output folder (default: bench-out)")
+    p.add_argument("--quick", action="store_true",
+                   help="tiny sizes (seconds), for tests; default: the full sizes (hours)")
+    p.add_argument("--repeats", type=int, help="runs per timed point (default: 3, quick 1)")
+    p.add_argument("--time-limit", type=float, help="wall-clock limit per run in seconds")
+    p.add_argument("--repeat-below", type=float,
+                   help="repeat a timed point only while one run takes less than this (s)")
+    p.add_argument("--schemes", help="comma-separated schemes (default: all three)")
+    p.add_argument("--solvers", help="comma-separated solver names of the solvers study")
+    p.add_argument("--max-unknowns", type=int,
+                   help="skip every case with more unknowns than this (a shorter run)")
+    p.add_argument("--no-figures", action="store_true", help="write no PNG figures")
+    p.add_argument("--verbose", action="store_true", help="print every Newton step")
+    return p
+
+
+def _names(text: str | None, allowed: tuple[str, ...], what: str, p) -> tuple[str, ...]:
+    if text is None:
+        return allowed
+    names = tuple(s.strip() for s in text.split(",") if s.strip())
+    bad = [s for s in names if s not in allowed]
+    if bad or not names:
+        p.error(f"--{what}: unknown {', '.join(bad) or '(none given)'}; "
+                f"expected some of {', '.join(allowed)}")
+    return names
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    own, petsc_args = split_arguments(argv)
+    p = parser()
+    args = p.parse_args(own)            # exits 2 with a usage line on bad usage
+
+    # one thread per rank unless told otherwise: SuperLU_dist (and hypre) are built with
+    # OpenMP here, and a thread per core on every rank oversubscribes the machine (measured:
+    # SuperLU_dist 80x slower on a loaded 2-core machine).  Must precede loading PETSc.
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    import petsc4py
+    petsc4py.init([sys.argv[0]] + petsc_args)
+    from petsc4py import PETSc
+    PETSc.Log.begin()                   # event times for the breakdowns (cheap)
+
+    from . import cases, studies
+    from .measure import Printer, instrument
+    from .report import report
+
+    plan = cases.QUICK if args.quick else cases.FULL
+    comm = PETSc.COMM_WORLD
+    echo = Printer(comm, args.verbose)
+    todo = list(STUDY_ORDER) if not args.studies or "all" in args.studies else \
+        [s for s in STUDY_ORDER if s in args.studies]
+    out = Path(args.out)
+    if comm.getRank() == 0:
+        out.mkdir(parents=True, exist_ok=True)
+    comm.barrier()
+    b = studies.Bench(
+        plan=plan, out=out, comm=comm, echo=echo,
+        schemes=_names(args.schemes, cases.SCHEMES, "schemes", p),
+        solvers=_names(args.solvers, tuple(plan.solvers) if not args.solvers else
+                       tuple(cases.SOLVERS), "solvers", p),
+        repeats=args.repeats or plan.repeats,
+        time_limit=args.time_limit or plan.time_limit,
+        repeat_below=args.repeat_below or plan.repeat_below,
+        argv=argv, petsc_argv=petsc_args, figures=not args.no_figures,
+        max_unknowns=args.max_unknowns)
+    wrapped = instrument()
+    echo(f"fcm-bench {plan.name}: studies {', '.join(todo)}; {comm.getSize()} rank(s); out "
+         f"{out}; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
+         f"instrumented {', '.join(wrapped) or 'nothing'}")
+    if petsc_args:
+        echo(f"PETSc options from the command line apply to every run: {' '.join(petsc_args)}")
+    started = time.time()
+    try:
+        for study in todo:
+            t = time.perf_counter()
+            if study == "report":
+                if comm.getRank() == 0:
+                    report(out)
+                    echo(f"report: wrote {out / 'targets.md'} and {out / 'report.md'}")
+            else:
+                getattr(studies, study)(b)
+            echo(f"{study}: done in {time.perf_counter() - t:.1f} s")
+            comm.barrier()
+    except Exception as exc:  # a bug on one rank must end the job, not hang it
+        sys.stderr.write(f"fcm-bench: internal error on rank {comm.getRank()}: "
+                         f"{type(exc).__name__}: {exc}\n")
+        sys.stderr.flush()
+        if comm.getSize() > 1:
+            import traceback
+            traceback.print_exc()
+            comm.tompi4py().Abort(1)
+        raise
+    if comm.getRank() == 0:
+        _record_invocation(out, argv, todo, plan.name, comm.getSize(), started)
+    return 0
+
+
+def _record_invocation(out: Path, argv, todo, plan, ranks, started) -> None:
+    """Append one line describing this invocation to ``runs.jsonl`` (provenance)."""
+    from petsc4py import PETSc
+    from .. import __version__
+    entry = {"started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(started)),
+             "seconds": round(time.time() - started, 1), "argv": argv, "studies": todo,
+             "plan": plan, "ranks": ranks, "host": socket.gethostname(),
+             "cpus": os.cpu_count(), "load_end": os.getloadavg(),
+             "petsc": ".".join(map(str, PETSc.Sys.getVersion())),
+             "fcm_petsc": __version__, "git": _git_commit()}
+    with open(out / "runs.jsonl", "a") as f:
+        f.write(json.dumps(entry) + "\n")
+
+
+def _git_commit() -> str:
+    import subprocess
+    here = Path(__file__).resolve().parent
+    try:
+        r = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
+                           text=True, timeout=10)
+        return r.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -54,6 +54,46 @@ TIMES: dict[str, float] = defaultdict(float)
 COUNTS: dict[str, int] = defaultdict(int)
 _FINE: list[Lattice | None] = [None]       # the lattice of the run in progress
 _INSTRUMENTED: list[str] = []
+_HIERARCHIES: list[Any] = []             # multigrid hierarchies built during the current run
+
+
+def free_hierarchies() -> int:
+    """Destroy the PETSc objects of the multigrid hierarchies of the finished run.
+
+    ``LatticeMultigrid`` never destroys its coarse lattices (DMDAs), their vectors, the
+    transfer matrices or the coarse operators, and with petsc4py 3.18 a DMDA from which a
+    vector was created is not freed when the Python wrappers are collected: each solve
+    leaked about 1.1 KB per fine node (17 MB at 90 k unknowns), which over a bench of
+    hundreds of solves exhausts the memory.  After the solver's SNES is gone nothing else
+    refers to them.  The fine state vector (the solution) and the fine lattice are left
+    alone.  Returns the number of hierarchies freed.
+    """
+    n = 0
+    while _HIERARCHIES:
+        mg = _HIERARCHIES.pop()
+        n += 1
+        levels = getattr(mg, "levels", [])
+        coarse = range(max(len(levels) - 1, 0))
+        for name in ("interp", "restrict", "state_weights"):
+            for obj in getattr(mg, name, [])[1:]:
+                _destroy(obj)
+        for name in ("operators", "_states"):
+            objs = getattr(mg, name, [])
+            for l in coarse:
+                _destroy(objs[l] if l < len(objs) else None)
+        for obj in getattr(mg, "_locals", []):
+            _destroy(obj)
+        for l in coarse:
+            _destroy(getattr(levels[l], "lattice", None))
+    return n
+
+
+def _destroy(obj) -> None:
+    if obj is not None and hasattr(obj, "destroy"):
+        try:
+            obj.destroy()
+        except Exception:           # already destroyed
+            pass
 
 
 class TimeLimit(Exception):
@@ -69,6 +109,18 @@ def instrument() -> list[str]:
     if _INSTRUMENTED:
         return list(_INSTRUMENTED)
     from .. import assembly, multigrid
+    mg_cls = getattr(multigrid, "LatticeMultigrid", None)
+    if mg_cls is not None and not getattr(mg_cls.__init__, "_fcm_bench", False):
+        init = mg_cls.__init__
+
+        def tracked_init(self, *args, _init=init, **kwargs):
+            _init(self, *args, **kwargs)
+            _HIERARCHIES.append(self)
+
+        functools.update_wrapper(tracked_init, init)
+        tracked_init._fcm_bench = True
+        mg_cls.__init__ = tracked_init
+        _INSTRUMENTED.append("LatticeMultigrid.__init__ (to free its levels after a run)")
     targets = [(getattr(assembly, "Discretisation", None), "residual"),
                (getattr(assembly, "Discretisation", None), "jacobian_values"),
                (getattr(assembly, "Discretisation", None), "assemble_jacobian"),
@@ -294,6 +346,7 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
     comm.barrier()
     wall = allmax(comm, time.perf_counter() - t0)
     _FINE[0] = None
+    row["hierarchies_freed"] = free_hierarchies()
     peak_kb = peak_memory_kb(reset_ok)
     events1 = event_times()
     row.update(status=status, reason=reason, wall_s=wall, load_end=_load1(),

@@ -1,0 +1,47 @@
+"""Continuation across a campaign: Newton started from an earlier output."""
+import h5py
+import numpy as np
+import pytest
+
+from conftest import fcm_run
+
+LOAD = lambda f: ((5.0, f, 90.0, 1.0),)   # noqa: E731
+
+
+def solve(write_scene, tmp_path, name, force, *args, nprocs=1, **kw):
+    scene = write_scene(f"{name}.toml", loads=LOAD(force), **kw)
+    out = tmp_path / f"{name}.h5"
+    r = fcm_run([scene, "-o", out, "-snes_rtol", "1e-12", *args], nprocs=nprocs)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out) as f:
+        return out, f["P"][...], int(f["solver"].attrs["newton_iterations"]), dict(f.attrs)
+
+
+def test_nearby_load_needs_fewer_newton_steps(write_scene, tmp_path):
+    a, _, _, _ = solve(write_scene, tmp_path, "a", 1.0)
+    _, P_direct, n_direct, _ = solve(write_scene, tmp_path, "b", 1.2)
+    _, P_cont, n_cont, attrs = solve(write_scene, tmp_path, "c", 1.2, "--initial-guess", a)
+    assert n_cont < n_direct, (n_cont, n_direct)
+    assert np.max(np.abs(P_cont - P_direct)) < 1e-9 * np.max(P_direct)
+    assert attrs["initial_guess"].endswith("a.h5")
+
+
+def test_guess_from_a_coarser_lattice_written_on_two_ranks(write_scene, tmp_path):
+    coarse, _, _, _ = solve(write_scene, tmp_path, "coarse", 1.0, spacing=0.5, nprocs=2)
+    _, P_direct, n_direct, _ = solve(write_scene, tmp_path, "fine", 1.0, spacing=0.25)
+    _, P_cont, n_cont, _ = solve(write_scene, tmp_path, "fine2", 1.0, "--initial-guess", coarse,
+                                 spacing=0.25)
+    assert n_cont < n_direct
+    assert np.max(np.abs(P_cont - P_direct)) < 1e-9 * np.max(P_direct)
+
+
+def test_strong_load_through_a_ladder_matches_the_direct_solve(write_scene, tmp_path):
+    """Inflow surface, positive scheme: force 100 directly and via 10 -> 40 -> 100."""
+    kw = dict(surface="inflow", extra='[numerics]\nscheme = "positive"\n')
+    _, P_direct, _, _ = solve(write_scene, tmp_path, "direct", 100.0, **kw)
+    guess = None
+    for f in (10.0, 40.0, 100.0):
+        args = [] if guess is None else ["--initial-guess", guess]
+        guess, P_ladder, _, _ = solve(write_scene, tmp_path, f"l{int(f)}", f, *args, **kw)
+    assert np.max(np.abs(P_ladder - P_direct)) < 1e-9 * np.max(P_direct)
+    assert P_direct.min() >= 0.0

@@ -1,0 +1,158 @@
+"""Hard cases: each converges to a physical solution with force balance, or stops with a
+specific non-zero status and a message naming the problem.  Which one is part of the test.
+
+Measured on 20 x 10 domains at spacing 0.5 (the outcomes, not timings, are asserted):
+* traction surface: a normal load of force 10 (width 1) drives the free surface beside it to
+  negative incoming densities (exit 3); at force 100 load continuation stalls near force 10;
+* inflow surface with the positive scheme: forces 10, 100, 1000 converge, densities ≥ 0;
+  the trapezoidal scheme turns negative at force 100 (h × loss rate ≫ 2 under the load);
+* backgrounds A and B with q = 2 (q > 1) are ill-posed with the traction surface (modes
+  that carry no stress grow exponentially with depth; see fcm_petsc.exact): continuation
+  stalls below 1 % of the load.  With the inflow surface they are solved.
+"""
+import h5py
+import numpy as np
+import pytest
+
+from conftest import fcm_run
+
+NORMAL = lambda x, f=1.0, w=1.0: (x, f, 90.0, w)   # noqa: E731
+
+
+def outcome(write_scene, tmp_path, *args, nprocs=1, name="out", **scene):
+    out = tmp_path / f"{name}.h5"
+    r = fcm_run([write_scene(**scene), "-o", out, *args], nprocs=nprocs, timeout=900)
+    attrs = None
+    if out.exists():
+        with h5py.File(out) as f:
+            attrs = dict(f["solver"].attrs)
+            attrs["row_force_z"] = f["solver/row_force_z"][...]
+            attrs["row_force_x"] = f["solver/row_force_x"][...]
+            attrs["P"] = f["P"][...]
+    return r, attrs
+
+
+def assert_physical(r, a, force_z=None, force_x=0.0, tol=1e-8):
+    assert r.returncode == 0, r.stderr
+    assert a["converged"] and a["physical"] and a["finite"] and a["P"].min() >= 0.0
+    if force_z is not None:   # periodic slab: every row carries the applied force (round-off)
+        assert np.max(np.abs(a["row_force_z"] - force_z)) < tol * max(1.0, force_z)
+        assert np.max(np.abs(a["row_force_x"] - force_x)) < tol * max(1.0, force_z)
+
+
+D = dict(width=20.0, depth=10.0, spacing=0.5)
+POSITIVE = '[numerics]\nscheme = "positive"\n'
+
+
+@pytest.mark.parametrize("force", [10.0, 100.0])
+def test_strong_loads_with_inflow_surface_stay_positive(write_scene, tmp_path, force):
+    r, a = outcome(write_scene, tmp_path, surface="inflow", lateral="periodic",
+                   loads=(NORMAL(10.0, force),), extra=POSITIVE, **D)
+    assert_physical(r, a)
+    # The inflow surface prescribes densities, not force.  The scheme conserves the bond
+    # fluxes between rows; node stresses differ from them by O(h (θ - ½) S), which the
+    # positive scheme's limiting (θ > ½ under the load) makes visible: interior rows measured
+    # within 0.4 % (force 10) and 1.1 % (force 100) of each other
+    fz = a["row_force_z"][1:-1]
+    assert np.max(np.abs(fz - fz[0])) < 0.02 * fz[0]
+
+
+@pytest.mark.mpi
+def test_force_1000_with_inflow_surface_on_two_ranks(write_scene, tmp_path):
+    r, a = outcome(write_scene, tmp_path, surface="inflow", lateral="periodic",
+                   loads=(NORMAL(10.0, 1000.0),), extra=POSITIVE, nprocs=2, **D)
+    assert_physical(r, a)
+    assert "load continuation" in r.stdout
+
+
+def test_trapezoidal_scheme_goes_negative_under_a_strong_load(write_scene, tmp_path):
+    r, a = outcome(write_scene, tmp_path, surface="inflow", loads=(NORMAL(10.0, 100.0),), **D)
+    assert r.returncode == 3 and "negative chain density" in r.stderr
+    assert not a["physical"] and a["min_density"] < 0
+
+
+def test_strong_loads_under_traction_are_refused_with_a_reason(write_scene, tmp_path):
+    r, a = outcome(write_scene, tmp_path, loads=(NORMAL(10.0, 10.0),), extra=POSITIVE, **D)
+    assert r.returncode == 3 and "chain 4" in r.stderr and "z = 0" in r.stderr
+    r, a = outcome(write_scene, tmp_path, loads=(NORMAL(10.0, 100.0),), extra=POSITIVE,
+                   name="stalled", **D)
+    assert r.returncode == 4 and "load continuation stalled" in r.stderr and a is None
+
+
+@pytest.mark.parametrize("width", [0.0, 0.1])
+def test_point_and_sub_spacing_loads(write_scene, tmp_path, width):
+    r, a = outcome(write_scene, tmp_path, lateral="periodic", loads=(NORMAL(10.0, 1.0, width),),
+                   **D)
+    assert_physical(r, a, force_z=1.0)
+
+
+@pytest.mark.parametrize("x, angle", [(1.5, 60.0), (18.5, 120.0), (10.0, 60.0), (10.0, 120.0)])
+def test_loads_at_the_ends_of_the_cone_and_near_walls(write_scene, tmp_path, x, angle):
+    r, a = outcome(write_scene, tmp_path, loads=((x, 1.0, angle, 1.0),), **D)
+    assert_physical(r, a)
+    # the surface row carries exactly the applied force (traction); walls take some below
+    assert abs(a["row_force_x"][0] - np.cos(np.radians(angle))) < 1e-9
+    assert abs(a["row_force_z"][0] - np.sin(np.radians(angle))) < 1e-9
+
+
+@pytest.mark.parametrize("background", ['{family = "A", q = 0.5}', '{family = "B", q = 0.5}'])
+def test_anisotropic_backgrounds_below_one(write_scene, tmp_path, background):
+    r, a = outcome(write_scene, tmp_path, background=background, lateral="periodic",
+                   loads=(NORMAL(10.0),), **D)
+    assert_physical(r, a, force_z=1.0)
+
+
+@pytest.mark.parametrize("family", ["A", "B"])
+def test_anisotropic_backgrounds_above_one(write_scene, tmp_path, family):
+    bg = f'{{family = "{family}", q = 2.0}}'
+    r, a = outcome(write_scene, tmp_path, background=bg, loads=(NORMAL(10.0),), **D)
+    assert r.returncode == 4 and "load continuation stalled" in r.stderr and a is None
+    r, a = outcome(write_scene, tmp_path, background=bg, surface="inflow",
+                   loads=(NORMAL(10.0),), **D)
+    assert_physical(r, a)
+
+
+def test_small_merge_weight(write_scene, tmp_path):
+    r, a = outcome(write_scene, tmp_path, extra="", loads=(NORMAL(10.0),), lateral="periodic",
+                   **D, **{"effects": ("splitting", "merging")})
+    assert_physical(r, a, force_z=1.0)
+    text = (tmp_path / "scene.toml").read_text().replace("linearize = false",
+                                                         "linearize = false\nmerge_weight = 0.1")
+    (tmp_path / "scene.toml").write_text(text)
+    r = fcm_run([tmp_path / "scene.toml", "-o", tmp_path / "phi.h5"])
+    assert r.returncode == 0, r.stderr
+    with h5py.File(tmp_path / "phi.h5") as f:
+        assert np.allclose(f.attrs["background"], 10.0) and f["P"][...].min() > 0
+
+
+@pytest.mark.parametrize("effects, size", [(("splitting",), (20.0, 10.0)),
+                                           (("splitting", "merging"), (10.0, 5.0))])
+def test_zero_background_has_no_physical_state(write_scene, tmp_path, effects, size):
+    r, a = outcome(write_scene, tmp_path, effects=effects, background='"zero"',
+                   width=size[0], depth=size[1], spacing=0.5,
+                   loads=(NORMAL(size[0] / 2, 0.1),))
+    assert r.returncode == 3
+    assert "negative chain density" in r.stderr and "x =" in r.stderr and "z =" in r.stderr
+    assert not a["physical"] and a["P"].min() == pytest.approx(a["min_density"])
+
+
+@pytest.mark.parametrize("loads", [(NORMAL(9.5), NORMAL(10.5)),
+                                   tuple(NORMAL(1.0 + 2 * i, 0.3, 0.5) for i in range(10))])
+def test_overlapping_and_many_loads(write_scene, tmp_path, loads):
+    """(Open sides: on a periodic slab the mean load is carried by the uniform, κ = 0 part,
+    which drifts linearly with depth along the uniform states; a mean load of 0.1 over depth
+    10 drifts into the ill-posed q > 1 side and continuation stalls at 70 %.)"""
+    r, a = outcome(write_scene, tmp_path, loads=loads, **D)
+    assert_physical(r, a)
+    assert abs(a["row_force_z"][0] - sum(f for _, f, _, _ in loads)) < 1e-9
+
+
+@pytest.mark.mpi
+@pytest.mark.slow
+def test_deep_domain_on_two_ranks(write_scene, tmp_path):
+    """Depth 200, width 400, spacing 0.5: 2.2 million unknowns."""
+    r, a = outcome(write_scene, tmp_path, width=400.0, depth=200.0, spacing=0.5,
+                   loads=(NORMAL(200.0),), nprocs=2)
+    assert_physical(r, a)
+    assert a["unknowns"] > 2_000_000
+    assert abs(a["row_force_z"][0] - 1.0) < 1e-9

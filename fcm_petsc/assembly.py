@@ -131,17 +131,8 @@ class Discretisation:
     def create_matrix(self) -> PETSc.Mat:
         """An AIJ matrix preallocated exactly for this Jacobian."""
         L = self.lattice
-        n = L.n_owned * NDIR
-        rstart = L.dof_range[0]
-        valid = self._cols >= 0
-        local = (self._cols >= rstart) & (self._cols < rstart + n)
-        r = self._rows - rstart
-        d_nnz = np.bincount(r, weights=(valid & local).sum(axis=1), minlength=n)
-        o_nnz = np.bincount(r, weights=(valid & ~local).sum(axis=1), minlength=n)
-        A = PETSc.Mat().createAIJ(size=((n, None), (n, None)), nnz=(d_nnz.astype(PETSc.IntType), o_nnz.astype(PETSc.IntType)),
-                                  comm=L.da.getComm())
+        A = preallocated_aij(self._rows, self._cols, L.dof_range, L.dof_range, L.da.getComm())
         A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
-        A.setOption(PETSc.Mat.Option.IGNORE_ZERO_ENTRIES, False)
         return A
 
     def jacobian_values(self, U: np.ndarray) -> np.ndarray:
@@ -180,6 +171,24 @@ class Discretisation:
         A.zeroEntries()
         A.setValuesRCV(self._rows[:, None], self._cols, V[:, None, :])
         A.assemble()
+
+
+def preallocated_aij(rows: np.ndarray, cols: np.ndarray, row_range: tuple[int, int],
+                     col_range: tuple[int, int], comm: PETSc.Comm) -> PETSc.Mat:
+    """An AIJ matrix with exactly the nonzeros ``(rows[i], cols[i, :])`` (cols < 0 ignored).
+
+    ``rows`` are this rank's global rows (each once), ``row_range`` / ``col_range`` the
+    rank's ownership ranges of rows and of columns.
+    """
+    n_rows, n_cols = row_range[1] - row_range[0], col_range[1] - col_range[0]
+    valid = cols >= 0
+    local = (cols >= col_range[0]) & (cols < col_range[1])
+    r = rows - row_range[0]
+    d_nnz = np.bincount(r, weights=(valid & local).sum(axis=1), minlength=n_rows)
+    o_nnz = np.bincount(r, weights=(valid & ~local).sum(axis=1), minlength=n_rows)
+    return PETSc.Mat().createAIJ(size=((n_rows, None), (n_cols, None)),
+                                 nnz=(d_nnz.astype(PETSc.IntType), o_nnz.astype(PETSc.IntType)),
+                                 comm=comm)
 
 
 def _pad(a: np.ndarray, width: int, fill: float = -1) -> np.ndarray:

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
-from .assembly import Discretisation
+from .assembly import Discretisation, preallocated_aij
 from .lattice import Lattice
 from .model import NDIR
 
@@ -79,7 +79,6 @@ def interpolation(coarse: Lattice, fine: Lattice) -> PETSc.Mat:
     wb = np.where(single, 0.0, 0.5)
     node_a = coarse.local_index(ja, ia)
     node_b = coarse.local_index(jb, ib)
-    n_fine, n_coarse = fine.n_owned * NDIR, coarse.n_owned * NDIR
     rows, cols, vals = [], [], []
     for k in range(NDIR):
         rows.append(fine.global_dof(fine.owned, k))
@@ -90,15 +89,7 @@ def interpolation(coarse: Lattice, fine: Lattice) -> PETSc.Mat:
     rows = np.concatenate(rows).astype(PETSc.IntType)
     cols = np.concatenate(cols).astype(PETSc.IntType)
     vals = np.concatenate(vals)
-    c0, c1 = coarse.dof_range
-    local = (cols >= c0) & (cols < c1)
-    valid = cols >= 0
-    r = rows - fine.dof_range[0]
-    d_nnz = np.bincount(r, weights=(valid & local).sum(axis=1), minlength=n_fine)
-    o_nnz = np.bincount(r, weights=(valid & ~local).sum(axis=1), minlength=n_fine)
-    P = PETSc.Mat().createAIJ(size=((n_fine, None), (n_coarse, None)),
-                              nnz=(d_nnz.astype(PETSc.IntType), o_nnz.astype(PETSc.IntType)),
-                              comm=fine.da.getComm())
+    P = preallocated_aij(rows, cols, fine.dof_range, coarse.dof_range, fine.da.getComm())
     P.setValuesRCV(rows[:, None], cols, vals[:, None, :])
     P.assemble()
     return P

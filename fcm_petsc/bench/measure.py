@@ -55,20 +55,25 @@ COUNTS: dict[str, int] = defaultdict(int)
 _FINE: list[Lattice | None] = [None]       # the lattice of the run in progress
 _INSTRUMENTED: list[str] = []
 _HIERARCHIES: list[Any] = []             # multigrid hierarchies built during the current run
+_LOCAL_VECS: dict[int, Any] = {}         # ghosted vectors the solver scattered into
 
 
 def free_hierarchies() -> int:
     """Destroy the PETSc objects of the multigrid hierarchies of the finished run.
 
     ``LatticeMultigrid`` never destroys its coarse lattices (DMDAs), their vectors, the
-    transfer matrices or the coarse operators, and with petsc4py 3.18 a DMDA from which a
-    vector was created is not freed when the Python wrappers are collected: each solve
-    leaked about 1.1 KB per fine node (17 MB at 90 k unknowns), which over a bench of
-    hundreds of solves exhausts the memory.  After the solver's SNES is gone nothing else
+    transfer matrices or the coarse operators, and with petsc4py 3.18 a vector created from
+    a DMDA (and that DMDA) is not freed when its Python wrapper is collected, only by an
+    explicit ``destroy()``: each solve leaked about 1.3 KB per fine node (17 MB at 90 k
+    unknowns), which over a bench of hundreds of solves exhausts the memory.  After the solver's SNES is gone nothing else
     refers to them.  The fine state vector (the solution) and the fine lattice are left
-    alone.  Returns the number of hierarchies freed.
+    alone.  The solver's own ghosted work vector (seen through ``Lattice.to_local``) and the
+    hierarchy's first fine state vector (replaced by the solution at the first Jacobian)
+    are freed too.  Returns the number of hierarchies freed.
     """
     n = 0
+    while _LOCAL_VECS:
+        _destroy(_LOCAL_VECS.popitem()[1])
     while _HIERARCHIES:
         mg = _HIERARCHIES.pop()
         n += 1
@@ -85,6 +90,10 @@ def free_hierarchies() -> int:
             _destroy(obj)
         for l in coarse:
             _destroy(getattr(levels[l], "lattice", None))
+        first = getattr(mg, "_fcm_bench_initial_fine_state", None)
+        states = getattr(mg, "_states", [])
+        if first is not None and (not states or first is not states[-1]):
+            _destroy(first)
     return n
 
 
@@ -116,11 +125,24 @@ def instrument() -> list[str]:
         def tracked_init(self, *args, _init=init, **kwargs):
             _init(self, *args, **kwargs)
             _HIERARCHIES.append(self)
+            states = getattr(self, "_states", None)
+            self._fcm_bench_initial_fine_state = states[-1] if states else None
 
         functools.update_wrapper(tracked_init, init)
         tracked_init._fcm_bench = True
         mg_cls.__init__ = tracked_init
         _INSTRUMENTED.append("LatticeMultigrid.__init__ (to free its levels after a run)")
+    lat_cls = getattr(__import__("fcm_petsc.lattice", fromlist=["Lattice"]), "Lattice", None)
+    to_local = getattr(lat_cls, "to_local", None)
+    if to_local is not None and not getattr(to_local, "_fcm_bench", False):
+        def tracked_to_local(self, global_vec, local_vec, _f=to_local):
+            _LOCAL_VECS[id(local_vec)] = local_vec
+            return _f(self, global_vec, local_vec)
+
+        functools.update_wrapper(tracked_to_local, to_local)
+        tracked_to_local._fcm_bench = True
+        lat_cls.to_local = tracked_to_local
+        _INSTRUMENTED.append("Lattice.to_local (to free the solver's ghosted vector after a run)")
     targets = [(getattr(assembly, "Discretisation", None), "residual"),
                (getattr(assembly, "Discretisation", None), "jacobian_values"),
                (getattr(assembly, "Discretisation", None), "assemble_jacobian"),

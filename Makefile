@@ -17,10 +17,18 @@ export OMPI_MCA_rmaps_base_oversubscribe := 1
 export OMP_NUM_THREADS := 1
 MPIRUN ?= mpirun -n $(NP)
 
-.PHONY: run test setup system paper clean
+.PHONY: run test setup system paper depth-study clean
 run: setup
 	@mkdir -p runs
 	$(MPIRUN) $(VENV)/bin/fcm-run jobs/scenes/normal.toml -o runs/normal.h5 --overwrite
+
+# The paper's response-function experiments on 2 ranks, figures into docs/figures (minutes).
+paper: setup
+	$(PY) jobs/paper --np $(NP) --figures docs/figures
+
+# The depth-scaling study at laptop sizes (see jobs/depth_study --help for a cluster).
+depth-study: setup
+	$(PY) jobs/depth_study --np $(NP)
 
 test: setup $(VENV)/.test-tools
 	$(PY) -m pytest -q tests

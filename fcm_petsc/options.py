@@ -39,10 +39,12 @@ FCM_OPTIONS = {
     "fcm_mg_coarse_nodes": (2000, "stop coarsening once a level has at most this many nodes"),
     "fcm_mg_rediscretize_spacing": (0.5, "rediscretise coarse levels up to this spacing, "
                                          "Galerkin R A P beyond"),
+    "fcm_grid_sequence": (1, "solve on lattices 2^N h, ..., 2h first, each starting the next"),
     "fcm_continuation_first_step": (0.1, "first load fraction tried when Newton fails at "
                                          "the full load"),
     "fcm_continuation_min_step": (1e-4, "give up when the load increment falls below this"),
     "fcm_continuation_steps": (60, "most Newton solves in a load continuation"),
+    "fcm_continuation_newton_steps": (20, "most Newton steps of one continuation solve"),
 }
 
 

@@ -17,12 +17,40 @@ from petsc4py import PETSc
 
 from .assembly import Discretisation
 from .lattice import Lattice
-from .multigrid import LatticeMultigrid
+from .multigrid import LatticeMultigrid, coarse_lattice, interpolation
 from .options import fcm_option, options_in_force, solver_options, unused_options
 from .problem import Problem
 
 SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
 KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isupper()}
+
+
+def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, str], log,
+                   scheme: str):
+    """Grid sequencing: solve on the lattice of spacing 2h first and interpolate.
+
+    ``-fcm_grid_sequence N`` (default 1) nests this N times; 0 switches it off.  Newton on the fine lattice then
+    starts close to its solution, which on deep domains saves most of the damped steps from
+    the background.  A coarse solve that fails is reported and skipped.
+    """
+    levels = int(fcm_option("fcm_grid_sequence"))
+    coarse = coarse_lattice(lattice) if levels > 0 else None
+    if coarse is None:
+        return None
+    log(f"grid sequencing: solving on the {coarse.nz} x {coarse.nx} lattice "
+        f"(spacing {coarse.h:g}) first")
+    db = PETSc.Options()
+    db.setValue("fcm_grid_sequence", str(levels - 1))
+    try:
+        guess = solve(problem, coarse, scene_options, log=log, scheme=scheme).U
+    except SolveError as exc:
+        log(f"grid sequencing: the coarse solve failed ({exc}); starting from the background")
+        return None
+    finally:
+        db.setValue("fcm_grid_sequence", str(levels))
+    P = interpolation(coarse, lattice)
+    log(f"grid sequencing: back on the {lattice.nz} x {lattice.nx} lattice")
+    return lambda lat, X: P.mult(guess, X)
 
 
 def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStats",
@@ -110,15 +138,18 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
     (the background, or zero when linearised).
     """
     with solver_options(scene_options, problem.linear) as defaults:
+        if initial is None and not problem.linear:
+            initial = _grid_sequence(problem, lattice, scene_options, log, scheme)
         solution = _solve(problem, lattice, initial, log, scheme)
         unused = unused_options()
         solution.stats.options = options_in_force()
         solution.stats.unused_options = sorted(set(unused or []) - defaults)
     if not solution.stats.converged:
         s = solution.stats
+        why = ("the linear solver failed there" if s.reason == "DIVERGED_LINEAR_SOLVE" else
+               "Newton found no solution nearby: a load the surface condition cannot carry?")
         stalled = (f"; load continuation stalled at {100 * s.load_reached:.3g} % of the load "
-                   f"after {len(s.continuation)} steps (no solution nearby: a load the "
-                   "surface condition cannot carry?)" if s.continuation else "")
+                   f"after {len(s.continuation)} steps ({why})" if s.continuation else "")
         raise SolveError(
             f"solver did not converge: SNES {s.reason}, linear solver {s.linear_reason}, "
             f"{s.newton_iterations} Newton steps, {s.linear_iterations} linear "
@@ -194,7 +225,11 @@ def _solve(problem: Problem, lattice: Lattice, initial, log, scheme: str) -> Sol
     start = X.copy()
     converged = attempt(1.0, X)
     if not converged and not problem.linear and problem.loads:
+        # each continuation step starts near its solution: cap its Newton steps
+        max_it = snes.getTolerances()[3]
+        snes.setTolerances(max_it=min(max_it, int(fcm_option("fcm_continuation_newton_steps"))))
         converged = _continue_in_load(attempt, start, X, stats, log)
+        snes.setTolerances(max_it=max_it)
     stats.solve_seconds = time.perf_counter() - started[0]
     if problem.linear:
         stats.linear_iterations_per_step = [ksp.getIterationNumber()]

@@ -29,8 +29,8 @@ SCHEMES = ("second-order", "first-order", "positive")
 EFFECTS = ("splitting", "merging")
 LATERAL = ("open", "periodic")
 SURFACES = ("traction", "inflow")
-#: Rough upper bound of the solver's memory per lattice node, see `estimate_memory_bytes`.
-BYTES_PER_NODE = 4096
+#: Peak memory of the solver per lattice node (measured), see `estimate_memory_bytes`.
+BYTES_PER_NODE = 16384
 
 #: What ``[model] background`` said: "isotropic", "zero", {"family": "A" | "B", "q": q} or 6 floats.
 BackgroundSpec = str | dict[str, Any] | list[float]
@@ -164,13 +164,13 @@ class Scene:
 
 
 def estimate_memory_bytes(scene: Scene) -> int:
-    """Rough upper estimate of the solver's memory in bytes: `BYTES_PER_NODE` per lattice node.
+    """Estimate of the solver's peak memory in bytes: `BYTES_PER_NODE` per lattice node.
 
-    Per node (6 unknowns, each coupled to the 6 densities at its own node and at one upstream node:
-    72 nonzeros of 12 bytes, value and column index): Jacobian ~0.9 KB, ILU(0) factors ~0.9 KB, the
-    multigrid hierarchy a third more of both, ~40 Krylov and Newton work vectors ~1.9 KB; ~4.2 KB
-    in all, rounded to 4 KiB.  Preallocating the DMDA's full box stencil (324 nonzeros per node)
-    would roughly triple the matrix parts.
+    Measured peak resident memory, less the interpreter's: 7.8 KB per node on one rank (80 x 40
+    at spacing 0.25) and 15 KB per node and rank-sum on two (400 x 200 at 0.5, 2.2 M
+    unknowns, with grid sequencing): the Jacobian with exact preallocation, ILU factors and
+    Galerkin operators on every multigrid level, Krylov and Newton vectors, and numpy
+    temporaries of the vectorised assembly.  16 KiB per node covers both.
     """
     nz, nx = scene.domain.shape
     return nz * nx * BYTES_PER_NODE

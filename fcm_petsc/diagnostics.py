@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from mpi4py import MPI
 
 from . import model
 from .lattice import Lattice
@@ -38,7 +39,7 @@ def check(lattice: Lattice, P: np.ndarray, background: np.ndarray,
           applied: tuple[float, float]) -> Diagnostics:
     """Diagnostics of owned densities ``P`` ``(ny, nx, 6)``; ``applied = (F_x, F_z)``."""
     mpi = lattice.da.getComm().tompi4py()
-    finite = bool(mpi.allreduce(bool(np.isfinite(P).all()), op=_land(mpi)))
+    finite = bool(mpi.allreduce(bool(np.isfinite(P).all()), op=MPI.LAND))
     flat = P.reshape(-1, model.NDIR)
     where = int(np.nanargmin(flat)) if flat.size and not np.isnan(flat).all() else 0
     local_min = float(flat.flat[where]) if flat.size else np.inf
@@ -48,7 +49,7 @@ def check(lattice: Lattice, P: np.ndarray, background: np.ndarray,
     all_min = mpi.allgather((local_min, loc))
     min_density, min_location = min(all_min, key=lambda t: t[0])
     max_density = float(mpi.allreduce(float(np.nanmax(flat)) if flat.size else -np.inf,
-                                      op=_max(mpi)))
+                                      op=MPI.MAX))
     physical = finite and min_density >= -NEGATIVE_TOLERANCE * max(1.0, max_density)
 
     s, s_bg = model.stress(P), model.stress(background)
@@ -61,12 +62,3 @@ def check(lattice: Lattice, P: np.ndarray, background: np.ndarray,
     return Diagnostics(finite, min_density, min_location, max_density, physical, fz, fx,
                        deviation)
 
-
-def _land(mpi):
-    from mpi4py import MPI
-    return MPI.LAND
-
-
-def _max(mpi):
-    from mpi4py import MPI
-    return MPI.MAX

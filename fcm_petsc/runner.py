@@ -14,6 +14,7 @@ from typing import Callable
 
 import numpy as np
 import petsc4py
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import __version__, model
@@ -62,7 +63,7 @@ def check_memory(scene: Scene, comm: PETSc.Comm) -> None:
     """Refuse a scene whose estimated memory exceeds what this job's nodes have available."""
     mpi = comm.tompi4py()
     need_per_rank = estimate_memory_bytes(scene) / mpi.size
-    node = mpi.Split_type(_shared_type())
+    node = mpi.Split_type(MPI.COMM_TYPE_SHARED)
     ranks_here = node.size
     node.Free()
     available = _available_memory()
@@ -179,11 +180,6 @@ def _git_commit() -> str:
         return "unknown"
     commit = out.stdout.strip()
     return (commit + ("-dirty" if dirty else "")) if out.returncode == 0 and commit else "unknown"
-
-
-def _shared_type():
-    from mpi4py import MPI
-    return MPI.COMM_TYPE_SHARED
 
 
 def _available_memory() -> int:

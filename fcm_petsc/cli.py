@@ -14,40 +14,44 @@ from __future__ import annotations
 
 import argparse
 import sys
+from typing import Callable
 
 USAGE = "fcm-run SCENE.toml [-o FILE] [--overwrite] [--initial-guess FILE] [PETSc options...]"
 OWN_WITH_VALUE = ("-o", "--output", "--initial-guess")
 OWN_FLAGS = ("--overwrite", "-h", "--help", "--version")
 
 
-def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
-    """Separate this program's arguments from PETSc's.
+def split_arguments(argv: list[str], with_value: tuple[str, ...] = OWN_WITH_VALUE,
+                    flags: tuple[str, ...] = OWN_FLAGS,
+                    own_word: Callable[[str], bool] = lambda w: w.endswith(".toml"),
+                    ) -> tuple[list[str], list[str]]:
+    """Separate a program's own arguments from PETSc's.
 
-    The scene is the first bare word before any PETSc option (or else the first word
-    ending in ``.toml``); a PETSc option takes the next word as its value unless that word
-    starts with ``-``.
+    ``with_value`` options take the next word (or ``--name=value``), ``flags`` stand alone,
+    bare words are the program's; any other ``-option`` is PETSc's and takes the next word
+    as its value unless that word starts with ``-`` or ``own_word`` claims it (for fcm-run:
+    a ``.toml`` file, the scene).
     """
     own, petsc = [], []
-    scene_seen = False
     i = 0
     while i < len(argv):
         a = argv[i]
-        if a in OWN_WITH_VALUE:
-            own += argv[i:i + 2]
-            i += 2
-        elif a in OWN_FLAGS or a.startswith(("--output=", "--initial-guess=")):
+        name = a.split("=", 1)[0]
+        if name in with_value:
+            n = 1 if "=" in a else 2
+            own += argv[i:i + n]
+            i += n
+        elif a in flags:
             own.append(a)
             i += 1
         elif a.startswith("-") and len(a) > 1:
             petsc.append(a)
-            if i + 1 < len(argv) and not argv[i + 1].startswith("-") and not (
-                    not scene_seen and argv[i + 1].endswith(".toml")):
+            if i + 1 < len(argv) and not argv[i + 1].startswith("-") \
+                    and not own_word(argv[i + 1]):
                 petsc.append(argv[i + 1])
                 i += 1
             i += 1
         else:
-            if not scene_seen:
-                scene_seen = True
             own.append(a)
             i += 1
     return own, petsc

@@ -127,3 +127,11 @@ def test_xdmf_sidecar_opens_in_vtk_with_the_fields(write_scene, tmp_path):
     assert np.allclose(vtk_to_numpy(pd.GetArray("stress_zz")), szz.ravel())
     pts = vtk_to_numpy(grid.GetPoints().GetData())
     assert np.allclose(pts[:, 0], x.ravel())
+
+
+def test_own_arguments_and_petsc_options_are_told_apart():
+    from fcm_petsc.cli import split_arguments
+    own, petsc = split_arguments(["-snes_monitor", "s.toml", "-o", "x.h5", "-ksp_type", "gmres",
+                                  "--overwrite", "-options_left", "--initial-guess=a.h5"])
+    assert own == ["s.toml", "-o", "x.h5", "--overwrite", "--initial-guess=a.h5"]
+    assert petsc == ["-snes_monitor", "-ksp_type", "gmres", "-options_left"]

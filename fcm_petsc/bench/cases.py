@@ -25,14 +25,14 @@ SCHEMES = ("second-order", "first-order", "positive")
 SOLVERS: dict[str, dict[str, str]] = {
     "mg": {},
     "mumps": {"ksp_type": "preonly", "pc_type": "lu", "pc_factor_mat_solver_type": "mumps"},
-    "superlu_dist": {"ksp_type": "preonly", "pc_type": "lu",
-                     "pc_factor_mat_solver_type": "superlu_dist"},
     "gamg": {"pc_type": "gamg"},
     "hypre": {"pc_type": "hypre", "pc_hypre_type": "boomeramg"},
     "hypre-air": {"pc_type": "hypre", "pc_hypre_type": "boomeramg",
                   "pc_hypre_boomeramg_restriction_type": "1"},
     "asm-ilu": {"pc_type": "asm", "sub_pc_type": "ilu"},
     "bjacobi-ilu": {"pc_type": "bjacobi", "sub_pc_type": "ilu"},
+    "superlu_dist": {"ksp_type": "preonly", "pc_type": "lu",
+                     "pc_factor_mat_solver_type": "superlu_dist"},
 }
 SOLVER_LABELS = {
     "mg": "lattice multigrid (default)",
@@ -94,7 +94,7 @@ QUICK = Plan(
     ladder=(0.25, 0.125, 0.0625), finest=(),
     response_rows=(4, 8, 16),
     solver_spacings=(0.25, 0.125),
-    depth_spacing=0.5, depths=(2.5, 5.0),
+    depth_spacing=0.5, depths=(5.0, 10.0),
     parallel_spacing=0.125, repeats=1, time_limit=60.0, repeat_below=5.0,
     solvers=("mg", "mumps", "gamg", "bjacobi-ilu"),
 )

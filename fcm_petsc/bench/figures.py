@@ -143,13 +143,14 @@ def workunits(path: Path, rows: Sequence[dict]) -> None:
     n = np.array([r["unknowns"] for r in rows], dtype=float)
     for key, lab in (("residual_s", "one residual evaluation"),
                      ("jacobian_s", "one Jacobian assembly"),
-                     ("solve_s", "whole solve")):
+                     ("wall_s", "whole solve")):
         axes[0].loglog(n, [r.get(key, math.nan) for r in rows], "o-", label=lab)
     axes[0].set_xlabel("unknowns N")
     axes[0].set_ylabel("time (s)")
     axes[0].grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8)
-    parts = [("share_residual_py", "residual (numpy)"), ("share_jacobian_py", "Jacobian entries (numpy)"),
+    parts = [("share_outside", "outside SNESSolve"), ("share_residual_py", "residual (numpy)"),
+             ("share_jacobian_py", "Jacobian entries (numpy)"),
              ("share_petsc_callbacks", "PETSc in callbacks"), ("share_pcsetup", "PCSetUp (factorisations)"),
              ("share_ksp", "Krylov iterations (KSPSolve)"),
              ("share_other", "other")]
@@ -160,7 +161,7 @@ def workunits(path: Path, rows: Sequence[dict]) -> None:
         axes[1].bar(x, v, bottom=bottom, label=lab)
         bottom += v
     axes[1].set_xticks(x, [f"{int(v):,}" for v in n], rotation=20, fontsize=7)
-    axes[1].set_ylabel("share of the solve time")
+    axes[1].set_ylabel("share of the solve's wall time")
     axes[1].set_xlabel("unknowns N")
     axes[1].legend(fontsize=7)
     fig.savefig(path, dpi=110)
@@ -170,7 +171,7 @@ def workunits(path: Path, rows: Sequence[dict]) -> None:
 def parallel(path: Path, rows: Sequence[dict]) -> None:
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.5, 4), constrained_layout=True)
-    parts = [("t_setup", "set-up before SNESSolve"), ("t_residual_py", "residual (numpy)"),
+    parts = [("t_outside", "outside SNESSolve"), ("t_residual_py", "residual (numpy)"),
              ("t_jacobian_py", "Jacobian entries (numpy)"), ("t_petsc_callbacks", "PETSc in callbacks"),
              ("t_pcsetup", "PCSetUp (factorisations)"), ("t_ksp", "Krylov iterations (KSPSolve)"),
              ("t_other", "other")]

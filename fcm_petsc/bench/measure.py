@@ -13,6 +13,8 @@ What is measured (and said in the report):
   lifetime peak (``getrusage`` ``ru_maxrss``) is recorded and ``memory_note`` says so.
 * ``load_start`` / ``load_end``: ``os.getloadavg()[0]`` (1-minute load) around the run; this
   job's own ranks count in it.
+* Before each run ``PETSc.garbage_cleanup`` frees what earlier solves left to Python's
+  garbage collector (see `free_garbage`), so runs do not inherit each other's memory.
 * Python callbacks (mean over the ranks): the residual and Jacobian methods of the discretisation and the
   multigrid's coarse-operator update are wrapped (in this process only) by timers that also
   open PETSc log events (``FCMBench_*``), so ``-log_view`` shows them; PETSc's own events
@@ -54,55 +56,23 @@ TIMES: dict[str, float] = defaultdict(float)
 COUNTS: dict[str, int] = defaultdict(int)
 _FINE: list[Lattice | None] = [None]       # the lattice of the run in progress
 _INSTRUMENTED: list[str] = []
-_HIERARCHIES: list[Any] = []             # multigrid hierarchies built during the current run
-_LOCAL_VECS: dict[int, Any] = {}         # ghosted vectors the solver scattered into
 
 
-def free_hierarchies() -> int:
-    """Destroy the PETSc objects of the multigrid hierarchies of the finished run.
+def free_garbage(comm: PETSc.Comm) -> None:
+    """Destroy the PETSc objects whose Python wrappers were collected (collective on ``comm``).
 
-    ``LatticeMultigrid`` never destroys its coarse lattices (DMDAs), their vectors, the
-    transfer matrices or the coarse operators, and with petsc4py 3.18 a vector created from
-    a DMDA (and that DMDA) is not freed when its Python wrapper is collected, only by an
-    explicit ``destroy()``: each solve leaked about 1.3 KB per fine node (17 MB at 90 k
-    unknowns), which over a bench of hundreds of solves exhausts the memory.  After the solver's SNES is gone nothing else
-    refers to them.  The fine state vector (the solution) and the fine lattice are left
-    alone.  The solver's own ghosted work vector (seen through ``Lattice.to_local``) and the
-    hierarchy's first fine state vector (replaced by the solution at the first Jacobian)
-    are freed too.  Returns the number of hierarchies freed.
+    Since petsc4py 3.18 an object dropped without ``destroy()`` is not freed by Python's
+    garbage collection but parked until ``PETSc.garbage_cleanup`` (destruction is collective
+    and collection order differs between ranks).  The solver leaves its residual and ghost
+    vectors and the whole multigrid hierarchy to the collector, so without this call each
+    solve kept about 1.3 KB per fine node (17 MB at 90 k unknowns), enough to exhaust the
+    memory over a bench of hundreds of solves and to inflate the next run's baseline.
     """
-    n = 0
-    while _LOCAL_VECS:
-        _destroy(_LOCAL_VECS.popitem()[1])
-    while _HIERARCHIES:
-        mg = _HIERARCHIES.pop()
-        n += 1
-        levels = getattr(mg, "levels", [])
-        coarse = range(max(len(levels) - 1, 0))
-        for name in ("interp", "restrict", "state_weights"):
-            for obj in getattr(mg, name, [])[1:]:
-                _destroy(obj)
-        for name in ("operators", "_states"):
-            objs = getattr(mg, name, [])
-            for l in coarse:
-                _destroy(objs[l] if l < len(objs) else None)
-        for obj in getattr(mg, "_locals", []):
-            _destroy(obj)
-        for l in coarse:
-            _destroy(getattr(levels[l], "lattice", None))
-        first = getattr(mg, "_fcm_bench_initial_fine_state", None)
-        states = getattr(mg, "_states", [])
-        if first is not None and (not states or first is not states[-1]):
-            _destroy(first)
-    return n
-
-
-def _destroy(obj) -> None:
-    if obj is not None and hasattr(obj, "destroy"):
-        try:
-            obj.destroy()
-        except Exception:           # already destroyed
-            pass
+    gc.collect()
+    cleanup = getattr(PETSc, "garbage_cleanup", None)
+    if cleanup is not None:
+        cleanup(comm)
+        cleanup(PETSc.COMM_SELF)        # ghosted (local) vectors live on COMM_SELF
 
 
 class TimeLimit(Exception):
@@ -118,31 +88,6 @@ def instrument() -> list[str]:
     if _INSTRUMENTED:
         return list(_INSTRUMENTED)
     from .. import assembly, multigrid
-    mg_cls = getattr(multigrid, "LatticeMultigrid", None)
-    if mg_cls is not None and not getattr(mg_cls.__init__, "_fcm_bench", False):
-        init = mg_cls.__init__
-
-        def tracked_init(self, *args, _init=init, **kwargs):
-            _init(self, *args, **kwargs)
-            _HIERARCHIES.append(self)
-            states = getattr(self, "_states", None)
-            self._fcm_bench_initial_fine_state = states[-1] if states else None
-
-        functools.update_wrapper(tracked_init, init)
-        tracked_init._fcm_bench = True
-        mg_cls.__init__ = tracked_init
-        _INSTRUMENTED.append("LatticeMultigrid.__init__ (to free its levels after a run)")
-    lat_cls = getattr(__import__("fcm_petsc.lattice", fromlist=["Lattice"]), "Lattice", None)
-    to_local = getattr(lat_cls, "to_local", None)
-    if to_local is not None and not getattr(to_local, "_fcm_bench", False):
-        def tracked_to_local(self, global_vec, local_vec, _f=to_local):
-            _LOCAL_VECS[id(local_vec)] = local_vec
-            return _f(self, global_vec, local_vec)
-
-        functools.update_wrapper(tracked_to_local, to_local)
-        tracked_to_local._fcm_bench = True
-        lat_cls.to_local = tracked_to_local
-        _INSTRUMENTED.append("Lattice.to_local (to free the solver's ghosted vector after a run)")
     targets = [(getattr(assembly, "Discretisation", None), "residual"),
                (getattr(assembly, "Discretisation", None), "jacobian_values"),
                (getattr(assembly, "Discretisation", None), "assemble_jacobian"),
@@ -297,14 +242,14 @@ class Run:
         return self.row.get("status") == "ok"
 
     def release(self) -> None:
+        comm = self.lattice.da.getComm() if self.lattice is not None else None
         if self.solution is not None:
-            try:
-                self.solution.U.destroy()
-            except Exception:        # already gone
-                pass
+            self.solution.U.destroy()
         if self.lattice is not None:
             self.lattice.destroy()
         self.solution = self.lattice = None
+        if comm is not None:
+            free_garbage(comm)
 
 
 def _load1() -> float:
@@ -334,6 +279,7 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
                unknowns=6 * nz * nx, ranks=comm.getSize(),
                linearized=sc.model.linearize, lateral=sc.domain.lateral)
     problem = Problem.from_scene(sc)
+    free_garbage(comm)                  # what earlier runs left behind
     reset_ok = reset_peak_memory()
     base_kb = _status_kb("VmRSS")
     row["load_start"] = _load1()
@@ -342,10 +288,29 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
     comm.barrier()
     t0 = time.perf_counter()
 
+    every = {"steps": 0, "linear": 0, "solves": 0, "notes": []}
+
     def log(line: str) -> None:
+        # the solver's progress lines are the only view of the Newton steps of every solve
+        # it makes (grid sequencing solves on coarser lattices first, load continuation
+        # repeats Newton): count them all; SolveStats holds the last fine solve only
+        text = line.strip()
+        if text.startswith("step"):
+            parts = text.split()
+            try:
+                step, lin = int(parts[1]), int(parts[parts.index("its") + 1])
+            except (ValueError, IndexError):
+                step, lin = -1, 0
+            if step == 0:
+                every["solves"] += 1
+            elif step > 0:
+                every["steps"] += 1
+                every["linear"] += lin
+            if echo is not None:
+                echo(line)
+        elif text.startswith(("grid sequencing", "load continuation")):
+            every["notes"].append(text.split(":")[0])
         elapsed = allmax(comm, time.perf_counter() - t0)
-        if echo is not None and line.lstrip().startswith("step"):
-            echo(line)
         if elapsed > time_limit:
             raise TimeLimit(f"wall-clock limit {time_limit:g} s exceeded after {elapsed:.0f} s")
 
@@ -368,13 +333,16 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
     comm.barrier()
     wall = allmax(comm, time.perf_counter() - t0)
     _FINE[0] = None
-    row["hierarchies_freed"] = free_hierarchies()
     peak_kb = peak_memory_kb(reset_ok)
     events1 = event_times()
     row.update(status=status, reason=reason, wall_s=wall, load_end=_load1(),
                peak_rss_mb=allsum(comm, peak_kb) / 1024.0,
                base_rss_mb=allsum(comm, base_kb) / 1024.0,
                memory_note="" if reset_ok else "lifetime peak (ru_maxrss): reset refused")
+    row.update(newton_its_all=every["steps"], linear_its_all=every["linear"],
+               snes_solves=every["solves"],
+               grid_sequencing=every["notes"].count("grid sequencing") > 0,
+               continuation_steps=every["notes"].count("load continuation"))
     if stats is not None:
         per_step = list(stats.linear_iterations_per_step)
         row.update(newton_its=stats.newton_iterations, linear_its=stats.linear_iterations,

@@ -103,14 +103,17 @@ def targets(out: Path) -> list[dict]:
     ew = [r for r in its if r.get("mode") == "ew" and isinstance(r.get("inexact_ratio"), float)]
     if ew:
         vals = [r["inexact_ratio"] for r in ew]
-        add("inexact Newton: total linear its of the nonlinear solve ≤ 3 × one linear solve",
-            f"ratios {_fmt_list(vals)} (max {num(max(vals))})", max(vals) <= 3)
+        fine = [r.get("inexact_ratio_fine") for r in ew]
+        add("inexact Newton: total linear its of the nonlinear solve ≤ 3 × one linear solve "
+            "to rtol 1e-8 on the Jacobian at the background",
+            f"whole solve (2h grid-sequencing solve included): {_fmt_list(vals)} (max "
+            f"{num(max(vals))}); fine Newton only: {_fmt_list(fine)}", max(vals) <= 3)
 
     # work units (no target)
     if wu:
         add("work units (no target): solve time in residual evaluations",
             "; ".join(f"N {r['unknowns']:,}: residual {num(r['residual_s'] * 1e3)} ms, Jacobian "
-                      f"{num(r['jacobian_s'] * 1e3)} ms, solve = {num(r['solve_in_residuals'])} "
+                      f"{num(r['jacobian_s'] * 1e3)} ms, solve = {num(r['wall_in_residuals'])} "
                       f"residuals" for r in wu), "info")
         add("share of the solve in residual / Jacobian numpy (no target)",
             "; ".join(f"N {r['unknowns']:,}: {pct(r.get('share_residual_py'))} / "
@@ -121,8 +124,8 @@ def targets(out: Path) -> list[dict]:
         r = par[-1]
         add(f"parallel speed-up, {r['ranks']} ranks (no target)",
             f"{num(r['speedup'])} ({r['unknowns']:,} unknowns); Python outside PETSc "
-            f"{pct(par[0].get('share_python_of_wall'))} (1 rank), "
-            f"{pct(r.get('share_python_of_wall'))} ({r['ranks']} ranks)", "info")
+            f"{pct(par[0].get('share_python'))} (1 rank), "
+            f"{pct(r.get('share_python'))} ({r['ranks']} ranks)", "info")
     return rows
 
 

@@ -91,13 +91,14 @@ def _header(b: Bench, title: str) -> str:
 # ---------------------------------------------------------------------------------------------
 # skipping runs predicted to exceed the limits
 # ---------------------------------------------------------------------------------------------
-def predicted_skip(b: Bench, previous: list[dict], n_new: int) -> str:
-    """Why a run of ``n_new`` unknowns should be skipped, from earlier sizes of the same curve."""
+def predicted_skip(b: Bench, previous: list[dict], n_new: int, after_failure: bool = False) -> str:
+    """Why a run of ``n_new`` unknowns should be skipped, from earlier sizes of the same curve
+    (and, with ``after_failure``, because a smaller size of it failed)."""
     if b.max_unknowns is not None and n_new > b.max_unknowns:
         return f"skipped: above --max-unknowns {b.max_unknowns:,}"
     ok = sorted((r for r in previous if r.get("status") == "ok"), key=lambda r: r["unknowns"])
     failed = [r for r in previous if r.get("status") not in ("ok", "skipped")]
-    if failed:
+    if failed and after_failure:
         r = failed[-1]
         return f"skipped: {r['status']} at {r['unknowns']:,} unknowns ({r.get('reason', '')})"
     if not ok:
@@ -401,7 +402,7 @@ def accuracy_markdown(b: Bench, rows: list[dict]) -> str:
               ("order_3level", "3-level order", num), *per,
               ("err_resp_full", "error, full width", pct),
               ("order_3level_full", "3-level order, full width", num),
-              ("newton_its", "Newton", num), ("wall_median_s", "wall (s)", secs),
+              ("newton_its", "Newton (fine)", num), ("wall_median_s", "wall (s)", secs),
               ("status", "status", str)]
     return "\n".join([
         _header(b, "Accuracy ladder"),
@@ -531,7 +532,7 @@ def solvers(b: Bench) -> list[dict]:
                 labels = {"study": "solvers", "scene": kind}
                 scene = scene_dict(kind, b.plan, h)
                 n = unknowns(kind, b.plan, h)
-                why = predicted_skip(b, previous, n)
+                why = predicted_skip(b, previous, n, after_failure=True)
                 if why:
                     b.echo(f"  {kind:8s} {solver:12s} h={h:<6g} {why}")
                     row = skipped_row({**labels, "solver": solver, "spacing": h}, n, why,
@@ -583,8 +584,10 @@ def add_direct_ratios(rows: list[dict]) -> None:
 
 def solvers_markdown(b: Bench, rows: list[dict], fits: dict) -> str:
     cols = [("solver", "solver", str), ("spacing", "h", num), ("unknowns", "N", num),
-            ("newton_its", "Newton its", num), ("lin_per_step_mean", "linear its / step", num),
-            ("setup_median_s", "set-up (s)", secs), ("solve_median_s", "solve (s)", secs),
+            ("newton_its", "Newton its (fine)", num), ("newton_its_all", "(all levels)", num),
+            ("lin_per_step_mean", "linear its / step", num),
+            ("setup_median_s", "set-up (s)", secs), ("solve_median_s", "fine solve (s)", secs),
+            ("per_newton_step_s", "per fine Newton step (s)", secs),
             ("wall_median_s", "wall (s)", secs), ("n_runs", "runs", num),
             ("peak_rss_mb", "peak RSS (MB)", num), ("delta_rss_mb", "Δ RSS (MB)", num),
             ("fit_p", "p (t ∝ N^p)", num),
@@ -593,7 +596,10 @@ def solvers_markdown(b: Bench, rows: list[dict], fits: dict) -> str:
              f"Both scenes at spacings {', '.join(map(str, b.plan.solver_spacings))} "
              f"({b.comm.getSize()} rank(s)). Solver options (added to the defaults: FGMRES, "
              "Newton with l2 line search and Eisenstat-Walker; `ksp_max_it` 200, one failed "
-             "linear solve ends the Newton iteration):", ""]
+             "linear solve ends the Newton iteration; the nonlinear scene is first solved on "
+             "the 2h lattice, grid sequencing, whose steps are in '(all levels)'). 'set-up' and "
+             "'fine solve' are the solver's own split of the fine-lattice solve; 'wall' is the "
+             "whole `solve()` including grid sequencing:", ""]
     for name in b.solvers:
         opts = " ".join(f"-{k} {v}" for k, v in SOLVERS[name].items()) or "(defaults: -pc_type mg)"
         parts.append(f"- `{name}`: {SOLVER_LABELS[name]}: `{opts}`")
@@ -674,62 +680,69 @@ def workunits(b: Bench) -> list[dict]:
                "solve_s": r.get("solve_s"), "wall_s": r.get("wall_s"),
                "load_end": r.get("load_end")}
         row.update(breakdown(r))
-        solve_s = r.get("solve_s", math.nan)
-        row["solve_in_residuals"] = solve_s / t_res
-        row["wall_in_residuals"] = r.get("wall_s", math.nan) / t_res
+        wall = r.get("wall_s", math.nan)
+        row["newton_its_all"] = r.get("newton_its_all")
+        row["wall_in_residuals"] = wall / t_res
+        row["fine_solve_in_residuals"] = r.get("solve_s", math.nan) / t_res
         row["residual_evals"] = r.get("n_residual_fine", 0)
+        row["residual_evals_coarse"] = r.get("n_residual_coarse", 0)
         row["jacobian_evals"] = r.get("n_assemble_jacobian_fine", 0)
         rows.append(row)
         b.echo(f"  h={h:<6g} N={row['unknowns']:>10,}  residual {t_res * 1e3:8.2f} ms  "
-               f"Jacobian {t_jac * 1e3:8.2f} ms  solve {solve_s:7.2f} s = "
-               f"{row['solve_in_residuals']:.0f} residuals")
+               f"Jacobian {t_jac * 1e3:8.2f} ms  solve {wall:7.2f} s = "
+               f"{row['wall_in_residuals']:.0f} residuals")
     b.save("workunits", rows, workunits_markdown(b, rows), lambda p: figures.workunits(p, rows))
     return rows
 
 
 def breakdown(r: dict) -> dict:
-    """Where a run's time went, from the callback timers and PETSc's events (seconds, shares).
+    """Where a run's wall time went, from the callback timers and PETSc's events.
 
-    Disjoint parts of ``SNESSolve`` (measured so with PETSc 3.18: the preconditioner set-up is
-    logged outside ``KSPSolve``): function evaluations (the residual callback, also those of
-    the line search), Jacobian evaluations (the Jacobian callback, including the multigrid's
-    coarse operators), ``PCSetUp`` (factorisations, smoother set-up) and ``KSPSolve`` (the
-    Krylov iterations); the rest is SNES's own vector work.  Of the callbacks, the numpy
-    parts are timed directly; times are means over the ranks.
+    ``t_outside``: wall time outside every ``SNESSolve`` (the solver builds lattices,
+    discretisations, the multigrid hierarchy and, with grid sequencing, interpolates the
+    coarse solution: Python and numpy with PETSc object creation).  Inside ``SNESSolve``
+    (all solves of the run: grid sequencing solves on the 2h lattice first) the disjoint
+    parts measured so with PETSc 3.18 (the preconditioner set-up is logged outside
+    ``KSPSolve``): function evaluations (the residual callback, line search included),
+    Jacobian evaluations (the Jacobian callback, with the multigrid's coarse operators),
+    ``PCSetUp`` (factorisations, smoother set-up), ``KSPSolve`` (Krylov iterations) and the
+    rest (SNES vector work).  Of the callbacks the numpy parts are timed directly.  Times
+    are means over the ranks; shares are of the wall time.
     """
     def g(k):
         v = r.get(k)
-        return float(v) if isinstance(v, (int, float)) else math.nan
+        return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan
 
-    solve = g("solve_s")
-    res_py = g("py_residual_fine_s")
-    jac_py = sum(v for v in (g("py_jacobian_values_fine_s"), g("py_jacobian_values_coarse_s"))
-                 if np.isfinite(v))
+    def total(*keys):
+        return sum(v for v in map(g, keys) if np.isfinite(v))
+
+    wall, snes = g("wall_s"), g("ev_SNESSolve_s")
+    res_py = total("py_residual_fine_s", "py_residual_coarse_s")
+    jac_py = total("py_jacobian_values_fine_s", "py_jacobian_values_coarse_s")
     fev, jev = g("ev_SNESFunctionEval_s"), g("ev_SNESJacobianEval_s")
     ksp, pcsetup = g("ev_KSPSolve_s"), g("ev_PCSetUp_s")
-    other = solve - fev - jev - ksp - pcsetup
-    if other < -0.05 * solve:          # PCSetUp nested in KSPSolve (another PETSc version)
-        pcsetup_part, other = 0.0, solve - fev - jev - ksp
-    else:
-        pcsetup_part = pcsetup
-    out = {"t_setup": g("setup_s"), "t_residual_py": res_py, "t_jacobian_py": jac_py,
-           "t_petsc_callbacks": (fev - res_py) + (jev - jac_py), "t_pcsetup": pcsetup_part,
+    other = snes - fev - jev - ksp - pcsetup
+    if other < -0.05 * snes:           # PCSetUp nested in KSPSolve (another PETSc version)
+        pcsetup, other = 0.0, snes - fev - jev - ksp
+    out = {"t_outside": wall - snes, "t_residual_py": res_py, "t_jacobian_py": jac_py,
+           "t_petsc_callbacks": (fev - res_py) + (jev - jac_py), "t_pcsetup": pcsetup,
            "t_ksp": ksp, "t_other": other, "t_mg_update": g("py_mg_update_s"),
-           "t_python": g("setup_s") + res_py + jac_py}
-    for k in ("residual_py", "jacobian_py", "petsc_callbacks", "pcsetup", "ksp", "other",
-              "mg_update"):
-        out[f"share_{k}"] = out[f"t_{k}"] / solve if solve else math.nan
-    wall = g("wall_s")
-    out["share_python_of_wall"] = out["t_python"] / wall if wall else math.nan
+           "t_snes": snes}
+    out["t_python"] = out["t_outside"] + res_py + jac_py
+    for k in ("outside", "residual_py", "jacobian_py", "petsc_callbacks", "pcsetup", "ksp",
+              "other", "mg_update", "python"):
+        out[f"share_{k}"] = out[f"t_{k}"] / wall if wall else math.nan
     return out
 
 
 def workunits_markdown(b: Bench, rows: list[dict]) -> str:
     cols = [("spacing", "h", num), ("unknowns", "N", num), ("residual_s", "residual (s)", num),
             ("jacobian_s", "Jacobian (s)", num), ("jacobian_over_residual", "Jac / res", num),
-            ("newton_its", "Newton", num), ("residual_evals", "residual evals", num),
-            ("jacobian_evals", "Jacobians", num), ("solve_s", "solve (s)", secs),
-            ("solve_in_residuals", "solve / residual", num),
+            ("newton_its", "Newton (fine)", num), ("newton_its_all", "Newton (all levels)", num),
+            ("residual_evals", "residual evals (fine)", num),
+            ("jacobian_evals", "Jacobians (fine)", num), ("wall_s", "solve wall (s)", secs),
+            ("wall_in_residuals", "solve / residual", num),
+            ("share_outside", "outside SNESSolve", pct),
             ("share_residual_py", "residual numpy", pct), ("share_jacobian_py", "Jacobian numpy", pct),
             ("share_petsc_callbacks", "PETSc in callbacks", pct),
             ("share_pcsetup", "PCSetUp", pct), ("share_ksp", "KSPSolve", pct),
@@ -740,13 +753,14 @@ def workunits_markdown(b: Bench, rows: list[dict]) -> str:
         "'residual' is one evaluation as the solver's callback does it (ghost update, numpy "
         "residual, copy into the PETSc vector) and 'Jacobian' one assembly (ghost update, numpy "
         "entries, MatSetValues, assembly), each the median of repeated calls at a perturbed "
-        "background state. 'solve / residual' is the SNES solve time in residual evaluations. "
-        "Shares are of the SNES solve time: numpy time inside the callbacks (timed by wrappers; "
-        "the Jacobian share includes the rediscretised coarse levels), PETSc work inside the "
-        "callbacks (ghost scatters, MatSetValues/assembly, Galerkin products, state "
-        "restriction), the preconditioner set-up (`PCSetUp`: ILU and coarse LU "
-        "factorisations), the Krylov iterations (`KSPSolve`) and the rest (line search "
-        "vector work).",
+        "background state. 'solve / residual' is the wall time of the whole `solve()` (grid "
+        "sequencing on the 2h lattice included) in residual evaluations. Shares are of that "
+        "wall time: outside every SNESSolve (lattices, discretisations, hierarchy, "
+        "interpolation of the coarse solution), numpy time inside the callbacks (timed by "
+        "wrappers; all levels), PETSc work inside the callbacks (ghost scatters, "
+        "MatSetValues/assembly, Galerkin products, state restriction), the preconditioner "
+        "set-up (`PCSetUp`: ILU and coarse LU factorisations), the Krylov iterations "
+        "(`KSPSolve`) and the rest (line search vector work).",
         "",
         markdown_table(rows, cols),
     ])
@@ -865,20 +879,21 @@ def parallel_markdown(b: Bench, rows: list[dict]) -> str:
     cols = [("ranks", "ranks", num), ("unknowns", "N", num), ("wall_median_s", "wall (s)", secs),
             ("wall_min_s", "min", secs), ("wall_max_s", "max", secs), ("speedup", "speed-up", num),
             ("efficiency", "efficiency", pct), ("newton_its", "Newton", num),
-            ("linear_its", "linear its", num), ("t_setup", "set-up (s)", secs),
+            ("linear_its", "linear its", num), ("t_outside", "outside SNESSolve (s)", secs),
             ("t_residual_py", "residual numpy (s)", secs), ("t_jacobian_py", "Jacobian numpy (s)", secs),
             ("t_petsc_callbacks", "PETSc in callbacks (s)", secs),
             ("t_pcsetup", "PCSetUp (s)", secs), ("t_ksp", "KSPSolve (s)", secs),
             ("t_other", "other SNES (s)", secs),
-            ("share_python_of_wall", "Python outside PETSc", pct), ("peak_rss_mb", "peak RSS (MB)", num),
+            ("share_python", "Python outside PETSc", pct), ("peak_rss_mb", "peak RSS (MB)", num),
             ("load_max", "load", num)]
     return "\n".join([
         _header(b, "Parallel"),
         "The largest solver-study case of the normal-load scene with the default solver on 1 rank "
         "(rank 0 alone, the other rank idle in a sleeping barrier) and on all ranks of the job, "
-        "alternating. Times are of the median run. 'Python outside PETSc' = set-up before "
-        "SNESSolve (index arrays, DMDA and hierarchy construction, mostly numpy) + numpy time in "
-        "the residual and Jacobian callbacks, over the wall time. PETSc's log (`-log_view` "
+        "alternating. Times are of the median run (means over the ranks), split as in the "
+        "work-units table. 'Python outside PETSc' = time outside every SNESSolve (index arrays, "
+        "DMDA and hierarchy construction, grid-sequencing interpolation: mostly numpy) + numpy "
+        "time in the residual and Jacobian callbacks, over the wall time. PETSc's log (`-log_view` "
         "format, one stage per rank count, the callbacks as events `FCMBench_*`) is in "
         f"`{rows[0].get('log_view', 'parallel_log_view.txt')}`.",
         "",
@@ -938,7 +953,9 @@ def add_iteration_growth(rows: list[dict]) -> None:
                and x.get("spacing") == r["spacing"] and x.get("depth") == r["depth"]
                and x.get("status") == "ok"]
         if lin and lin[0].get("linear_its"):
-            r["inexact_ratio"] = r["linear_its"] / lin[0]["linear_its"]
+            # the whole nonlinear solve: every Newton step of every level (grid sequencing)
+            r["inexact_ratio"] = r["linear_its_all"] / lin[0]["linear_its"]
+            r["inexact_ratio_fine"] = r["linear_its"] / lin[0]["linear_its"]
         fixed = [x for x in rows if x.get("mode") == "newton-1e-8" and x.get("series") == r["series"]
                  and x.get("spacing") == r["spacing"] and x.get("depth") == r["depth"]
                  and x.get("status") == "ok"]
@@ -948,10 +965,13 @@ def add_iteration_growth(rows: list[dict]) -> None:
 
 def iterations_markdown(b: Bench, rows: list[dict]) -> str:
     cols = [("spacing", "h", num), ("depth", "depth", num), ("width", "width", num),
-            ("unknowns", "N", num), ("mode", "mode", str), ("newton_its", "Newton", num),
-            ("linear_its", "linear its (total)", num), ("lin_per_step_mean", "per step (mean)", num),
+            ("unknowns", "N", num), ("mode", "mode", str), ("newton_its", "Newton (fine)", num),
+            ("linear_its", "linear its (fine)", num), ("lin_per_step_mean", "per step (mean)", num),
             ("lin_per_step_max", "max", num), ("lin_per_step", "per step", str),
-            ("growth", "growth", num), ("inexact_ratio", "EW total / linear solve", num),
+            ("growth", "growth", num), ("newton_its_all", "Newton (all levels)", num),
+            ("linear_its_all", "linear its (all levels)", num),
+            ("inexact_ratio", "whole solve / linear solve", num),
+            ("inexact_ratio_fine", "fine level / linear solve", num),
             ("wall_s", "wall (s)", secs), ("status", "status", str)]
     return "\n".join([
         _header(b, "Linear iterations of the default solver"),
@@ -959,9 +979,15 @@ def iterations_markdown(b: Bench, rows: list[dict]) -> str:
         "(l2 line search, Eisenstat-Walker); `linear-1e-8` = the linearised scene (Jacobian at "
         "the background, the first Newton step's operator), one FGMRES solve to a true relative "
         "residual of 1e-8 (`-ksp_rtol 1e-8`); `newton-1e-8` = Newton with `-snes_ksp_ew false "
-        "-ksp_rtol 1e-8`. 'growth' = per-step mean over that of the previous (coarser / "
-        "shallower) row of the same mode. 'EW total / linear solve' = total linear iterations "
-        "of the whole default nonlinear solve over those of the one linear solve.",
+        "-ksp_rtol 1e-8`. The default solver first solves on the 2h lattice (grid "
+        "sequencing, `-fcm_grid_sequence 1`) and starts the fine Newton from its "
+        "interpolation: 'fine' columns are the fine-lattice Newton (the solver's statistics), "
+        "'all levels' also count the 2h solve (from the solver's progress lines). 'per "
+        "step' = fine linear iterations / fine Newton steps; 'growth' = per-step mean over "
+        "that of the previous (coarser / shallower) row of the same mode. 'whole solve / "
+        "linear solve' = linear iterations of the whole default nonlinear solve (all levels) "
+        "over those of the one linear solve; 'fine level / linear solve' counts the fine "
+        "Newton only.",
         "",
         "**Spacing series** (fixed domain)",
         "",

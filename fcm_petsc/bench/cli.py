@@ -34,31 +34,9 @@ USAGE = ("fcm-bench [STUDY ...] [--out DIR] [--quick] [--repeats N] [--time-limi
 
 
 def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
-    """This program's arguments and PETSc's.  A PETSc option takes the next word as its
-    value unless that word starts with ``-`` or is a study name."""
-    own, petsc = [], []
-    i = 0
-    while i < len(argv):
-        a = argv[i]
-        name = a.split("=", 1)[0]
-        if name in OWN_WITH_VALUE:
-            n = 1 if "=" in a else 2
-            own += argv[i:i + n]
-            i += n
-        elif a in OWN_FLAGS:
-            own.append(a)
-            i += 1
-        elif a.startswith("-") and len(a) > 1:
-            petsc.append(a)
-            if i + 1 < len(argv) and not argv[i + 1].startswith("-") \
-                    and argv[i + 1] not in CHOICES:
-                petsc.append(argv[i + 1])
-                i += 1
-            i += 1
-        else:
-            own.append(a)
-            i += 1
-    return own, petsc
+    """This program's arguments and PETSc's; a study name is never a PETSc option's value."""
+    from ..cli import split_arguments as split
+    return split(argv, OWN_WITH_VALUE, OWN_FLAGS, lambda word: word in CHOICES)
 
 
 def parser() -> argparse.ArgumentParser:

@@ -65,7 +65,7 @@ def free_garbage(comm: PETSc.Comm) -> None:
     garbage collection but parked until ``PETSc.garbage_cleanup`` (destruction is collective
     and collection order differs between ranks).  The solver leaves its residual and ghost
     vectors and the whole multigrid hierarchy to the collector, so without this call each
-    solve kept about 1.3 KB per fine node (17 MB at 90 k unknowns), enough to exhaust the
+    solve kept about 1.1 KB per fine node (17 MB at 90 k unknowns), enough to exhaust the
     memory over a bench of hundreds of solves and to inflate the next run's baseline.
     """
     gc.collect()

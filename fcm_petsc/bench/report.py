@@ -65,17 +65,21 @@ def targets(out: Path) -> list[dict]:
                 f"{limit_key} {_fmt_list(xs)}: its {_fmt_list(per)}; growth {_fmt_list(g)}", ok,
                 "" if gf and len(gf) == len(g) else "some sizes failed or were skipped")
 
-    # time exponent
+    # time exponent (median of the runs, and the fastest run: contention only slows a run)
     for kind in ("periodic", "normal"):
-        mg = [r for r in sol if r["scene"] == kind and r["solver"] == "mg"]
+        mg = [r for r in sol if r["scene"] == kind and r["solver"] == "mg" and r.get("status") == "ok"]
         if mg:
-            p = mg[0].get("fit_p")
-            ns = [r["unknowns"] for r in mg if r.get("status") == "ok"]
-            ts = [r.get("wall_median_s") for r in mg if r.get("status") == "ok"]
+            ns = [r["unknowns"] for r in mg]
+            ts = [r.get("wall_median_s") for r in mg]
+            tmin = [r.get("wall_min_s") for r in mg]
+            p = analysis.fit_exponent(ns, ts)
+            p_min = analysis.fit_exponent(ns, tmin)
             loc = analysis.observed_orders(ns, ts)   # local slopes log t / log N
             add(f"default solve time ∝ N^p with p ≤ 1.15, scene {kind}",
-                f"p = {num(p)} over N = {_fmt_list(ns)} (local slopes {_fmt_list(loc)})",
-                (p <= 1.15) if isinstance(p, float) and math.isfinite(p) else None)
+                f"p = {num(p)} (median wall times {_fmt_list(ts, num)} s), {num(p_min)} from the "
+                f"fastest runs; N = {_fmt_list(ns)}; local slopes {_fmt_list(loc)}",
+                (p <= 1.15) if math.isfinite(p) else None,
+                "wall time of the whole solve() including grid sequencing")
 
     # direct solver comparison
     for kind in ("normal", "periodic"):

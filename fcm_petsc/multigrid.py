@@ -11,7 +11,14 @@ fine node is the midpoint of exactly one coarse-lattice edge.  Hence
 * coarse operators: the scheme rediscretised on the coarse lattice at the restricted state
   while the coarse spacing is at most ``-fcm_mg_rediscretize_spacing`` (default 0.5 λ,
   where the trapezoidal transport scheme still resolves the mean free path), and the
-  Galerkin product ``R A P`` below that.
+  Galerkin product ``R A P`` below that;
+* cycle: V by default; ``-fcm_mg_galerkin_cycles 2`` makes it a W-cycle from every level
+  whose coarser neighbour is a Galerkin level.  Deep domains add Galerkin levels of spacing
+  2, 4, 8 λ, where the V-cycle loses its depth independence (one linear solve to 1e-8 at
+  depth 160, h = 0.25: 9 V-cycles against 6 at depth 40, and 6 of these W-cycles), but on
+  strongly nonlinear states with Galerkin levels from spacing 1 down (depth 200, h = 0.5)
+  the W-cycle needed up to 144 iterations per Newton step against at most 36: so not the
+  default.
 
 Coarse lattices cover the fine one (a coarse lattice may reach up to one coarse spacing
 past the fine domain's right side and bottom), and their ownership ranges are derived from
@@ -102,7 +109,8 @@ class LatticeMultigrid:
     """
 
     def __init__(self, fine: Discretisation, max_levels: int, coarse_nodes: int,
-                 rediscretize_spacing: float):
+                 rediscretize_spacing: float, galerkin_cycles: int = 1):
+        self.galerkin_cycles = galerkin_cycles
         self.levels = [fine]
         while len(self.levels) < max_levels:
             lat = self.levels[0].lattice
@@ -121,14 +129,23 @@ class LatticeMultigrid:
             R.scale(0.25)
             self.restrict.append(R)
         # state restriction: R scaled so that its rows sum to one (normalised full weighting)
+        # and the coarse nodes no fine node interpolates from (where a lattice has an even
+        # number of columns, the last node of every odd coarse row): a Galerkin row there is
+        # empty, so those nodes get a unit diagonal (see _galerkin)
         self.state_weights = [None]
+        self.dead: list[PETSc.Vec | None] = []
         for R in self.restrict[1:]:
             w = R.createVecLeft()
             R.getRowSum(w)
-            w.reciprocal()
+            dead = w.duplicate()
+            dead.setArray(w.getArray(readonly=True) == 0.0)
+            self.dead.append(dead if dead.max()[1] > 0 else None)
+            w.reciprocal()        # (zero row sums stay zero)
             self.state_weights.append(w)
+        self.dead.append(None)
         self.rediscretized = [d.lattice.h <= rediscretize_spacing * (1 + 1e-12) for d in self.levels]
         self.operators: list[PETSc.Mat | None] = [None] * n
+        self._products: list[PETSc.Mat | None] = [None] * n
         self._states = [d.lattice.da.createGlobalVec() for d in self.levels]
         self._locals = [d.lattice.da.createLocalVec() for d in self.levels]
 
@@ -152,6 +169,8 @@ class LatticeMultigrid:
         for l in range(1, self.nlevels):
             pc.setMGInterpolation(l, self.interp[l])
             pc.setMGRestriction(l, self.restrict[l])
+            if not self.rediscretized[l - 1]:
+                pc.setMGCycleTypeOnLevel(l, self.galerkin_cycles)
 
     def update(self, X: PETSc.Vec, J: PETSc.Mat, pc: PETSc.PC) -> None:
         """Recompute the coarse operators for fine state ``X`` and fine Jacobian ``J``."""
@@ -168,9 +187,24 @@ class LatticeMultigrid:
                     self.operators[l] = disc.create_matrix()
                 disc.assemble_jacobian(U, self.operators[l])
             else:
-                op = finer_op.ptap(self.interp[l + 1], result=self.operators[l])
-                op.scale(0.25)
-                self.operators[l] = op
+                self._products[l] = finer_op.ptap(self.interp[l + 1], result=self._products[l])
+                self.operators[l] = self._galerkin(l)
             finer_op = self.operators[l]
             ksp = pc.getMGSmoother(l) if l > 0 else pc.getMGCoarseSolve()
             ksp.setOperators(self.operators[l], self.operators[l])
+
+    def _galerkin(self, l: int) -> PETSc.Mat:
+        """``R A P = Pᵀ A P / 4`` on level ``l`` from its product, plus 1 on dead diagonals."""
+        prod, dead = self._products[l], self.dead[l]
+        if dead is None:
+            prod.scale(0.25)
+            return prod
+        op = self.operators[l]
+        if op is None:              # the product's pattern and the dead nodes' diagonal
+            op = prod.duplicate(copy=True)
+            op.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+            op.setDiagonal(dead, PETSc.InsertMode.ADD_VALUES)
+        op.zeroEntries()
+        op.axpy(0.25, prod, PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        op.setDiagonal(dead, PETSc.InsertMode.ADD_VALUES)
+        return op

@@ -179,7 +179,8 @@ def _solve(problem: Problem, lattice: Lattice, initial, log, scheme: str) -> Sol
     if pc.getType() == PETSc.PC.Type.MG:
         mg = LatticeMultigrid(disc, int(fcm_option("fcm_mg_max_levels")),
                               int(fcm_option("fcm_mg_coarse_nodes")),
-                              float(fcm_option("fcm_mg_rediscretize_spacing")))
+                              float(fcm_option("fcm_mg_rediscretize_spacing")),
+                              int(fcm_option("fcm_mg_galerkin_cycles")))
         mg.configure(pc)
         pc.setFromOptions()
         stats.multigrid = mg.describe()

@@ -1,10 +1,15 @@
-"""The lattice hierarchy: coarse lattices, interpolation exact for linear fields."""
+"""The lattice hierarchy: coarse lattices, interpolation exact for linear fields, and the
+multigrid's iteration counts."""
 import numpy as np
 import pytest
 from petsc4py import PETSc
 
+from fcm_petsc import geometry
 from fcm_petsc.lattice import Lattice
 from fcm_petsc.multigrid import coarse_lattice, interpolation
+from fcm_petsc.problem import Problem
+from fcm_petsc.scene import scene_from_dict
+from fcm_petsc.solver import solve
 
 
 def interpolate(fine: Lattice, func):
@@ -37,3 +42,45 @@ def test_coarse_lattice_keeps_the_triangular_layout():
     coarse = coarse_lattice(fine)
     assert (coarse.nz, coarse.nx, coarse.h) == (7, 9, 0.5)
     assert coarse_lattice(Lattice(5, 9, 0.25, True, PETSc.COMM_WORLD)) is None  # odd period
+
+
+def linear_solve_iterations(width, depth, h, **options):
+    """Linear iterations of one solve to rtol 1e-8 of the linearised normal-load scene."""
+    scene = scene_from_dict({
+        "domain": {"width": width, "depth": depth, "spacing": h, "lateral": "open",
+                   "surface": "traction"},
+        "model": {"effects": ["splitting", "merging"], "linearize": True},
+        "loads": [{"x": width / 2, "force": 1.0, "angle": 90.0, "width": 1.0}]})
+    nz, nx = scene.domain.shape
+    lattice = Lattice(nz, nx, h, False, PETSc.COMM_WORLD)
+    opts = {"ksp_rtol": "1e-8", **{k: str(v) for k, v in options.items()}}
+    solution = solve(Problem.from_scene(scene), lattice, opts)
+    (its,) = solution.stats.linear_iterations_per_step
+    return its, lattice.owned_array(solution.U)
+
+
+def test_linear_iterations_do_not_grow_with_refinement():
+    its = [linear_solve_iterations(20.0, 10.0, h)[0] for h in (0.5, 0.25, 0.125)]
+    assert max(its) <= 6 and max(its) - min(its) <= 1, its
+
+
+def test_lattice_with_an_even_number_of_columns():
+    """Width 10.25 at h = 0.25 gives 42 columns: every odd row of each coarse lattice ends in
+    a node no fine node interpolates from; its Galerkin row gets a unit diagonal."""
+    fine = Lattice(*geometry.lattice_shape(10.25, 5.0, 0.25, False), 0.25, False,
+                   PETSc.COMM_WORLD)
+    assert fine.nx == 42
+    its, u = linear_solve_iterations(10.25, 5.0, 0.25, fcm_mg_coarse_nodes=20)
+    _, u_lu = linear_solve_iterations(10.25, 5.0, 0.25, pc_type="lu", ksp_type="preonly")
+    assert its <= 7
+    assert np.max(np.abs(u - u_lu)) < 1e-6 * np.max(np.abs(u_lu))
+
+
+def test_w_cycle_on_galerkin_levels_keeps_deep_hierarchies_converging():
+    """Seven levels down to spacing 32 (Galerkin from spacing 1): the V-cycle needs 16
+    iterations there, the W-cycle below the rediscretised levels as few as on two levels."""
+    deep = dict(fcm_mg_coarse_nodes=20)
+    v, _ = linear_solve_iterations(80.0, 40.0, 0.5, **deep)
+    w, _ = linear_solve_iterations(80.0, 40.0, 0.5, fcm_mg_galerkin_cycles=2, **deep)
+    two_levels, _ = linear_solve_iterations(80.0, 40.0, 0.5, fcm_mg_max_levels=2)
+    assert w <= two_levels + 1 and w < v, (v, w, two_levels)

@@ -24,8 +24,7 @@ from ..lattice import Lattice
 from ..problem import Problem
 from ..scene import scene_from_dict
 from . import analysis, figures
-from .cases import (LINEAR_RTOL_1E8, NEWTON_FIXED_RTOL, SOLVER_LABELS, SOLVERS, Plan, scene_dict,
-                    unknowns)
+from .cases import ITERATION_MODES, SOLVER_LABELS, SOLVERS, Plan, scene_dict, unknowns
 from .measure import (Printer, Run, available_memory_bytes, describe_run, gather_field,
                       response_field, run_case)
 from .tables import markdown_table, num, pct, secs, write_csv, write_text
@@ -906,8 +905,7 @@ def parallel_markdown(b: Bench, rows: list[dict]) -> str:
 # ---------------------------------------------------------------------------------------------
 def iterations(b: Bench) -> list[dict]:
     plan = b.plan
-    modes = (("ew", False, {}), ("linear-1e-8", True, LINEAR_RTOL_1E8),
-             ("newton-1e-8", False, NEWTON_FIXED_RTOL))
+    modes = [(name, lin, opts) for name, (lin, opts) in ITERATION_MODES.items()]
     series = [("spacing", h, plan.width, plan.depth) for h in plan.ladder]
     series += [("depth", plan.depth_spacing, 2 * d, d) for d in plan.depths]
     b.echo(f"iterations: spacings {plan.ladder} at {plan.width:g} × {plan.depth:.4g}; depths "
@@ -939,7 +937,7 @@ def iterations(b: Bench) -> list[dict]:
 def add_iteration_growth(rows: list[dict]) -> None:
     """Growth of per-step counts along each series, and the inexact-Newton ratio."""
     for name, key in (("spacing", "spacing"), ("depth", "depth")):
-        for mode in ("ew", "linear-1e-8", "newton-1e-8"):
+        for mode in ITERATION_MODES:
             c = [r for r in rows if r.get("series") == name and r.get("mode") == mode]
             c.sort(key=lambda r: -r[key] if name == "spacing" else r[key])
             vals = [r.get("lin_per_step_mean", math.nan) if r.get("status") == "ok" else math.nan
@@ -947,16 +945,18 @@ def add_iteration_growth(rows: list[dict]) -> None:
             for r, g in zip(c[1:], analysis.growth(vals)):
                 r["growth"] = g
     for r in rows:
-        if r.get("mode") != "ew" or r.get("status") != "ok":
+        if r.get("mode") not in ("ew", "ew-w") or r.get("status") != "ok":
             continue
-        lin = [x for x in rows if x.get("mode") == "linear-1e-8" and x.get("series") == r["series"]
+        linear_mode = r["mode"].replace("ew", "linear-1e-8")
+        lin = [x for x in rows if x.get("mode") == linear_mode and x.get("series") == r["series"]
                and x.get("spacing") == r["spacing"] and x.get("depth") == r["depth"]
                and x.get("status") == "ok"]
         if lin and lin[0].get("linear_its"):
             # the whole nonlinear solve: every Newton step of every level (grid sequencing)
             r["inexact_ratio"] = r["linear_its_all"] / lin[0]["linear_its"]
             r["inexact_ratio_fine"] = r["linear_its"] / lin[0]["linear_its"]
-        fixed = [x for x in rows if x.get("mode") == "newton-1e-8" and x.get("series") == r["series"]
+        fixed = [x for x in rows if r["mode"] == "ew" and x.get("mode") == "newton-1e-8"
+                 and x.get("series") == r["series"]
                  and x.get("spacing") == r["spacing"] and x.get("depth") == r["depth"]
                  and x.get("status") == "ok"]
         if fixed and fixed[0].get("linear_its"):
@@ -979,7 +979,8 @@ def iterations_markdown(b: Bench, rows: list[dict]) -> str:
         "(l2 line search, Eisenstat-Walker); `linear-1e-8` = the linearised scene (Jacobian at "
         "the background, the first Newton step's operator), one FGMRES solve to a true relative "
         "residual of 1e-8 (`-ksp_rtol 1e-8`); `newton-1e-8` = Newton with `-snes_ksp_ew false "
-        "-ksp_rtol 1e-8`. The default solver first solves on the 2h lattice (grid "
+        "-ksp_rtol 1e-8`; `-w` = the same with `-fcm_mg_galerkin_cycles 2` (W-cycle below "
+        "the rediscretised levels). The default solver first solves on the 2h lattice (grid "
         "sequencing, `-fcm_grid_sequence 1`) and starts the fine Newton from its "
         "interpolation: 'fine' columns are the fine-lattice Newton (the solver's statistics), "
         "'all levels' also count the 2h solve (from the solver's progress lines). 'per "

@@ -49,8 +49,10 @@ def targets(out: Path) -> list[dict]:
                                         "and positive where h × loss rate ≤ 2, 1 of first-order")
 
     # iteration growth
+    depth_h = {r.get("spacing") for r in its if r.get("series") == "depth"}
+    depth_h = f"h = {num(depth_h.pop())}, " if len(depth_h) == 1 else ""
     for series, what, limit_key in (("spacing", "per halving of spacing", "spacing"),
-                                    ("depth", "per doubling of depth (h = 0.25, width 2 × depth)",
+                                    ("depth", f"per doubling of depth ({depth_h}width 2 × depth)",
                                      "depth")):
         for mode, label in (("ew", "with EW (default Newton), mean per step"),
                             ("linear-1e-8", "one linear solve to rtol 1e-8 at the background"),

@@ -8,6 +8,7 @@ linear solve with the operator assembled once (``-snes_type ksponly``).
 """
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -141,6 +142,7 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
         if initial is None and not problem.linear:
             initial = _grid_sequence(problem, lattice, scene_options, log, scheme)
         solution = _solve(problem, lattice, initial, log, scheme)
+        free_dropped_objects(lattice.da.getComm())
         unused = unused_options()
         solution.stats.options = options_in_force()
         solution.stats.unused_options = sorted(set(unused or []) - defaults)
@@ -155,6 +157,22 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
             f"{s.newton_iterations} Newton steps, {s.linear_iterations} linear "
             f"iterations, last residual {s.final_residual:.3e}{stalled}", s)
     return solution
+
+
+def free_dropped_objects(comm: PETSc.Comm) -> None:
+    """Destroy the PETSc objects whose Python wrappers were collected (collective on ``comm``).
+
+    Since petsc4py 3.18 an object dropped without ``destroy()`` is not freed with its wrapper
+    but parked until ``PETSc.garbage_cleanup`` (destruction is collective, and collection
+    order differs between ranks).  A solve drops its residual and ghost vectors, the
+    grid-sequencing solution and the whole multigrid hierarchy: without this each solve in
+    a process kept about 2 KB per fine node for good.
+    """
+    gc.collect()
+    cleanup = getattr(PETSc, "garbage_cleanup", None)
+    if cleanup is not None:
+        cleanup(comm)
+        cleanup(PETSc.COMM_SELF)        # ghosted (local) vectors live on COMM_SELF
 
 
 def _solve(problem: Problem, lattice: Lattice, initial, log, scheme: str) -> Solution:

@@ -13,8 +13,9 @@ What is measured (and said in the report):
   lifetime peak (``getrusage`` ``ru_maxrss``) is recorded and ``memory_note`` says so.
 * ``load_start`` / ``load_end``: ``os.getloadavg()[0]`` (1-minute load) around the run; this
   job's own ranks count in it.
-* Before each run ``PETSc.garbage_cleanup`` frees what earlier solves left to Python's
-  garbage collector (see `free_garbage`), so runs do not inherit each other's memory.
+* Before each run :func:`fcm_petsc.solver.free_dropped_objects` (which every solve also
+  calls) frees what earlier runs left to Python's garbage collector, so runs do not inherit
+  each other's memory.
 * Python callbacks (mean over the ranks): the residual and Jacobian methods of the discretisation and the
   multigrid's coarse-operator update are wrapped (in this process only) by timers that also
   open PETSc log events (``FCMBench_*``), so ``-log_view`` shows them; PETSc's own events
@@ -43,7 +44,7 @@ from .. import model
 from ..lattice import Lattice
 from ..problem import Problem
 from ..scene import scene_from_dict
-from ..solver import SolveError, solve
+from ..solver import SolveError, free_dropped_objects, solve
 
 #: PETSc events read after each run (inclusive times, this rank; the maximum over ranks is kept).
 EVENTS = ("SNESSolve", "SNESFunctionEval", "SNESJacobianEval", "SNESLineSearch", "KSPSolve",
@@ -56,23 +57,6 @@ TIMES: dict[str, float] = defaultdict(float)
 COUNTS: dict[str, int] = defaultdict(int)
 _FINE: list[Lattice | None] = [None]       # the lattice of the run in progress
 _INSTRUMENTED: list[str] = []
-
-
-def free_garbage(comm: PETSc.Comm) -> None:
-    """Destroy the PETSc objects whose Python wrappers were collected (collective on ``comm``).
-
-    Since petsc4py 3.18 an object dropped without ``destroy()`` is not freed by Python's
-    garbage collection but parked until ``PETSc.garbage_cleanup`` (destruction is collective
-    and collection order differs between ranks).  The solver leaves its residual and ghost
-    vectors and the whole multigrid hierarchy to the collector, so without this call each
-    solve kept about 1.1 KB per fine node (17 MB at 90 k unknowns), enough to exhaust the
-    memory over a bench of hundreds of solves and to inflate the next run's baseline.
-    """
-    gc.collect()
-    cleanup = getattr(PETSc, "garbage_cleanup", None)
-    if cleanup is not None:
-        cleanup(comm)
-        cleanup(PETSc.COMM_SELF)        # ghosted (local) vectors live on COMM_SELF
 
 
 class TimeLimit(Exception):
@@ -242,14 +226,13 @@ class Run:
         return self.row.get("status") == "ok"
 
     def release(self) -> None:
-        comm = self.lattice.da.getComm() if self.lattice is not None else None
         if self.solution is not None:
             self.solution.U.destroy()
         if self.lattice is not None:
+            # (while the lattice lives: the communicator may go with its DMDA)
+            free_dropped_objects(self.lattice.da.getComm())
             self.lattice.destroy()
         self.solution = self.lattice = None
-        if comm is not None:
-            free_garbage(comm)
 
 
 def _load1() -> float:
@@ -279,7 +262,7 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
                unknowns=6 * nz * nx, ranks=comm.getSize(),
                linearized=sc.model.linearize, lateral=sc.domain.lateral)
     problem = Problem.from_scene(sc)
-    free_garbage(comm)                  # what earlier runs left behind
+    free_dropped_objects(comm)                  # what earlier runs left behind
     reset_ok = reset_peak_memory()
     base_kb = _status_kb("VmRSS")
     row["load_start"] = _load1()

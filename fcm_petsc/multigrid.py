@@ -12,13 +12,15 @@ fine node is the midpoint of exactly one coarse-lattice edge.  Hence
   while the coarse spacing is at most ``-fcm_mg_rediscretize_spacing`` (default 0.5 λ,
   where the trapezoidal transport scheme still resolves the mean free path), and the
   Galerkin product ``R A P`` below that;
-* cycle: V by default; ``-fcm_mg_galerkin_cycles 2`` makes it a W-cycle from every level
-  whose coarser neighbour is a Galerkin level.  Deep domains add Galerkin levels of spacing
-  2, 4, 8 λ, where the V-cycle loses its depth independence (one linear solve to 1e-8 at
-  depth 160, h = 0.25: 9 V-cycles against 6 at depth 40, and 6 of these W-cycles), but on
-  strongly nonlinear states with Galerkin levels from spacing 1 down (depth 200, h = 0.5)
-  the W-cycle needed up to 144 iterations per Newton step against at most 36: so not the
-  default.
+* cycle: a W-cycle (``-fcm_mg_galerkin_cycles 2``, the default; 1 = V) from every level whose
+  coarser neighbour is a Galerkin level, when the fine lattice itself resolves the mean free
+  path (spacing at most ``-fcm_mg_rediscretize_spacing``); V-cycles otherwise.  Deep domains
+  add Galerkin levels of spacing 2, 4, 8 λ, through which the V-cycle's coarse correction
+  loses its depth independence (one linear solve to 1e-8 at depth 160, h = 0.25: 9 V-cycles
+  against 6 at depth 40, and 6 W-cycles); the extra visits are to levels of at most 1/16 of
+  the fine one's nodes.  On a fine lattice of spacing 1 (a grid-sequencing solve of a deep,
+  strongly nonlinear scene) the W-cycle made Newton worse (up to 144 iterations per step
+  against 36), hence the V-cycle there.
 
 Coarse lattices cover the fine one (a coarse lattice may reach up to one coarse spacing
 past the fine domain's right side and bottom), and their ownership ranges are derived from
@@ -109,7 +111,7 @@ class LatticeMultigrid:
     """
 
     def __init__(self, fine: Discretisation, max_levels: int, coarse_nodes: int,
-                 rediscretize_spacing: float, galerkin_cycles: int = 1):
+                 rediscretize_spacing: float, galerkin_cycles: int = 2):
         self.galerkin_cycles = galerkin_cycles
         self.levels = [fine]
         while len(self.levels) < max_levels:
@@ -153,14 +155,20 @@ class LatticeMultigrid:
     def nlevels(self) -> int:
         return len(self.levels)
 
+    def cycles(self, l: int) -> int:
+        """Visits of level ``l - 1`` per visit of level ``l`` (1: V-cycle, 2: W-cycle)."""
+        w = self.rediscretized[-1] and not self.rediscretized[l - 1]
+        return self.galerkin_cycles if w else 1
+
     def describe(self) -> str:
-        """One line per level: lattice size, spacing and how its operator is made."""
+        """One line per level: lattice size, spacing, how its operator is made, its cycle."""
         out = []
         for l, d in enumerate(self.levels):
             lat = d.lattice
             how = ("fine Jacobian" if l == self.nlevels - 1 else
                    "rediscretised" if self.rediscretized[l] else "Galerkin RAP")
-            out.append(f"level {l}: {lat.nz} x {lat.nx} nodes, spacing {lat.h:g}, {how}")
+            visits = f", {self.cycles(l)} visits of level {l - 1}" if l and self.cycles(l) > 1 else ""
+            out.append(f"level {l}: {lat.nz} x {lat.nx} nodes, spacing {lat.h:g}, {how}{visits}")
         return "\n".join(out)
 
     def configure(self, pc: PETSc.PC) -> None:
@@ -169,8 +177,7 @@ class LatticeMultigrid:
         for l in range(1, self.nlevels):
             pc.setMGInterpolation(l, self.interp[l])
             pc.setMGRestriction(l, self.restrict[l])
-            if not self.rediscretized[l - 1]:
-                pc.setMGCycleTypeOnLevel(l, self.galerkin_cycles)
+            pc.setMGCycleTypeOnLevel(l, self.cycles(l))
 
     def update(self, X: PETSc.Vec, J: PETSc.Mat, pc: PETSc.PC) -> None:
         """Recompute the coarse operators for fine state ``X`` and fine Jacobian ``J``."""

@@ -39,8 +39,9 @@ FCM_OPTIONS = {
     "fcm_mg_coarse_nodes": (2000, "stop coarsening once a level has at most this many nodes"),
     "fcm_mg_rediscretize_spacing": (0.5, "rediscretise coarse levels up to this spacing, "
                                          "Galerkin R A P beyond"),
-    "fcm_mg_galerkin_cycles": (1, "coarse-level visits per visit of a level above a Galerkin "
-                                  "level (1: V-cycle, 2: W-cycle there)"),
+    "fcm_mg_galerkin_cycles": (2, "coarse-level visits per visit of a level above a Galerkin "
+                                  "level when the fine spacing is at most the rediscretise "
+                                  "spacing (2: W-cycle there, 1: V-cycle)"),
     "fcm_grid_sequence": (1, "solve on lattices 2^N h, ..., 2h first, each starting the next"),
     "fcm_continuation_first_step": (0.1, "first load fraction tried when Newton fails at "
                                          "the full load"),

@@ -6,7 +6,8 @@ from petsc4py import PETSc
 
 from fcm_petsc import geometry
 from fcm_petsc.lattice import Lattice
-from fcm_petsc.multigrid import coarse_lattice, interpolation
+from fcm_petsc.assembly import Discretisation
+from fcm_petsc.multigrid import LatticeMultigrid, coarse_lattice, interpolation
 from fcm_petsc.problem import Problem
 from fcm_petsc.scene import scene_from_dict
 from fcm_petsc.solver import solve
@@ -78,9 +79,20 @@ def test_lattice_with_an_even_number_of_columns():
 
 def test_w_cycle_on_galerkin_levels_keeps_deep_hierarchies_converging():
     """Seven levels down to spacing 32 (Galerkin from spacing 1): the V-cycle needs 16
-    iterations there, the W-cycle below the rediscretised levels as few as on two levels."""
+    iterations there, the default W-cycle below the rediscretised levels as few as on two
+    levels."""
     deep = dict(fcm_mg_coarse_nodes=20)
-    v, _ = linear_solve_iterations(80.0, 40.0, 0.5, **deep)
-    w, _ = linear_solve_iterations(80.0, 40.0, 0.5, fcm_mg_galerkin_cycles=2, **deep)
+    v, _ = linear_solve_iterations(80.0, 40.0, 0.5, fcm_mg_galerkin_cycles=1, **deep)
+    w, _ = linear_solve_iterations(80.0, 40.0, 0.5, **deep)
     two_levels, _ = linear_solve_iterations(80.0, 40.0, 0.5, fcm_mg_max_levels=2)
     assert w <= two_levels + 1 and w < v, (v, w, two_levels)
+
+
+@pytest.mark.parametrize("h, w_levels", [(0.25, [1, 2, 3]), (1.0, [])])
+def test_w_cycle_only_where_the_fine_lattice_resolves_the_mean_free_path(h, w_levels):
+    fine = Lattice(*geometry.lattice_shape(40.0, 20.0, h, False), h, False, PETSc.COMM_WORLD)
+    scene = scene_from_dict({"domain": {"width": 40.0, "depth": 20.0, "spacing": h},
+                             "model": {"effects": ["splitting", "merging"]}, "loads": []})
+    mg = LatticeMultigrid(Discretisation(fine, Problem.from_scene(scene), "second-order"),
+                          max_levels=20, coarse_nodes=100, rediscretize_spacing=0.5)
+    assert [l for l in range(1, mg.nlevels) if mg.cycles(l) == 2] == w_levels, mg.describe()

@@ -49,16 +49,17 @@ SOLVER_LABELS = {
 LINEAR_RTOL_1E8 = {"ksp_rtol": "1e-8", "ksp_atol": "1e-50"}
 #: Newton with a fixed linear tolerance instead of Eisenstat-Walker.
 NEWTON_FIXED_RTOL = {"snes_ksp_ew": "false", "ksp_rtol": "1e-8"}
-#: The multigrid with a W-cycle below its rediscretised levels.
-W_CYCLE = {"fcm_mg_galerkin_cycles": "2"}
+#: The multigrid with V-cycles throughout (the default is a W-cycle below its rediscretised
+#: levels).
+V_CYCLE = {"fcm_mg_galerkin_cycles": "1"}
 #: Modes of the iteration study: name -> (linearised scene?, solver options); a name with
-#: ``-w`` is its namesake with the W-cycle.
+#: ``-v`` is its namesake with the V-cycle.
 ITERATION_MODES = {
     "ew": (False, {}),
     "linear-1e-8": (True, LINEAR_RTOL_1E8),
     "newton-1e-8": (False, NEWTON_FIXED_RTOL),
-    "ew-w": (False, W_CYCLE),
-    "linear-1e-8-w": (True, {**LINEAR_RTOL_1E8, **W_CYCLE}),
+    "ew-v": (False, V_CYCLE),
+    "linear-1e-8-v": (True, {**LINEAR_RTOL_1E8, **V_CYCLE}),
 }
 
 

@@ -193,7 +193,7 @@ def iterations(path: Path, rows: Sequence[dict]) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
     modes = [("ew", "Newton + EW (default): per step"), ("linear-1e-8", "one linear solve, rtol 1e-8"),
              ("newton-1e-8", "Newton, fixed rtol 1e-8: per step"),
-             ("ew-w", "Newton + EW, W-cycle: per step"), ("linear-1e-8-w", "one linear solve, W-cycle")]
+             ("ew-v", "Newton + EW, V-cycle: per step"), ("linear-1e-8-v", "one linear solve, V-cycle")]
     for ax, (series, xkey, xl) in zip(axes, (("spacing", "spacing", "spacing h (λ)"),
                                             ("depth", "depth", "depth (λ), width 2 × depth"))):
         for i, (mode, lab) in enumerate(modes):

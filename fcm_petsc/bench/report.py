@@ -56,8 +56,8 @@ def targets(out: Path) -> list[dict]:
                                      "depth")):
         for mode, label in (("ew", "with EW (default Newton), mean per step"),
                             ("linear-1e-8", "one linear solve to rtol 1e-8 at the background"),
-                            ("ew-w", "with EW, W-cycle (-fcm_mg_galerkin_cycles 2)"),
-                            ("linear-1e-8-w", "one linear solve to rtol 1e-8, W-cycle")):
+                            ("ew-v", "with EW, V-cycle (-fcm_mg_galerkin_cycles 1)"),
+                            ("linear-1e-8-v", "one linear solve to rtol 1e-8, V-cycle")):
             c = [r for r in its if r.get("series") == series and r.get("mode") == mode]
             c.sort(key=lambda r: -r["spacing"] if series == "spacing" else r["depth"])
             g = [r.get("growth") for r in c[1:]]

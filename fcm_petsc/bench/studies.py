@@ -945,7 +945,7 @@ def add_iteration_growth(rows: list[dict]) -> None:
             for r, g in zip(c[1:], analysis.growth(vals)):
                 r["growth"] = g
     for r in rows:
-        if r.get("mode") not in ("ew", "ew-w") or r.get("status") != "ok":
+        if r.get("mode") not in ("ew", "ew-v") or r.get("status") != "ok":
             continue
         linear_mode = r["mode"].replace("ew", "linear-1e-8")
         lin = [x for x in rows if x.get("mode") == linear_mode and x.get("series") == r["series"]
@@ -979,8 +979,8 @@ def iterations_markdown(b: Bench, rows: list[dict]) -> str:
         "(l2 line search, Eisenstat-Walker); `linear-1e-8` = the linearised scene (Jacobian at "
         "the background, the first Newton step's operator), one FGMRES solve to a true relative "
         "residual of 1e-8 (`-ksp_rtol 1e-8`); `newton-1e-8` = Newton with `-snes_ksp_ew false "
-        "-ksp_rtol 1e-8`; `-w` = the same with `-fcm_mg_galerkin_cycles 2` (W-cycle below "
-        "the rediscretised levels). The default solver first solves on the 2h lattice (grid "
+        "-ksp_rtol 1e-8`; `-v` = the same with `-fcm_mg_galerkin_cycles 1` (V-cycles instead "
+        "of the default W-cycle below the rediscretised levels). The default solver first solves on the 2h lattice (grid "
         "sequencing, `-fcm_grid_sequence 1`) and starts the fine Newton from its "
         "interpolation: 'fine' columns are the fine-lattice Newton (the solver's statistics), "
         "'all levels' also count the 2h solve (from the solver's progress lines). 'per "

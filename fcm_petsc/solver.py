@@ -27,8 +27,11 @@ KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isu
 
 
 def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, str], log,
-                   scheme: str):
+                   scheme: str, coarser: list["SolveStats"]):
     """Grid sequencing: solve on the lattice of spacing 2h first and interpolate.
+
+    The statistics of the coarse solves (also a failed one) are appended to ``coarser``,
+    coarsest first.
 
     ``-fcm_grid_sequence N`` (default 1) nests this N times; 0 switches it off.  Newton on the fine lattice then
     starts close to its solution, which on deep domains saves most of the damped steps from
@@ -41,14 +44,21 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
     log(f"grid sequencing: solving on the {coarse.nz} x {coarse.nx} lattice "
         f"(spacing {coarse.h:g}) first")
     db = PETSc.Options()
+    before = db.getString("fcm_grid_sequence") if db.hasName("fcm_grid_sequence") else None
     db.setValue("fcm_grid_sequence", str(levels - 1))
     try:
-        guess = solve(problem, coarse, scene_options, log=log, scheme=scheme).U
+        coarse_solution = solve(problem, coarse, scene_options, log=log, scheme=scheme)
     except SolveError as exc:
+        coarser += exc.stats.levels
         log(f"grid sequencing: the coarse solve failed ({exc}); starting from the background")
         return None
-    finally:
-        db.setValue("fcm_grid_sequence", str(levels))
+    finally:       # as it was: a value left behind would override later scenes' options
+        if before is None:
+            db.delValue("fcm_grid_sequence")
+        else:
+            db.setValue("fcm_grid_sequence", before)
+    coarser += coarse_solution.stats.levels
+    guess = coarse_solution.U
     P = interpolation(coarse, lattice)
     log(f"grid sequencing: back on the {lattice.nz} x {lattice.nx} lattice")
     return lambda lat, X: P.mult(guess, X)
@@ -114,6 +124,20 @@ class SolveStats:
     options: dict[str, str] = field(default_factory=dict)   # every option in force
     continuation: list[tuple[float, bool]] = field(default_factory=list)  # (load factor, ok)
     load_reached: float = 1.0    # fraction of the load solved when continuation gave up
+    coarser: list["SolveStats"] = field(default_factory=list)  # grid sequencing, coarsest first
+
+    @property
+    def levels(self) -> list["SolveStats"]:
+        """The statistics of every solve made: the grid-sequencing ones, then this one."""
+        return [*self.coarser, self]
+
+    @property
+    def newton_iterations_all_levels(self) -> int:
+        return sum(s.newton_iterations for s in self.levels)
+
+    @property
+    def linear_iterations_all_levels(self) -> int:
+        return sum(s.linear_iterations for s in self.levels)
 
 
 @dataclass
@@ -139,9 +163,11 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
     (the background, or zero when linearised).
     """
     with solver_options(scene_options, problem.linear) as defaults:
+        coarser: list[SolveStats] = []
         if initial is None and not problem.linear:
-            initial = _grid_sequence(problem, lattice, scene_options, log, scheme)
+            initial = _grid_sequence(problem, lattice, scene_options, log, scheme, coarser)
         solution = _solve(problem, lattice, initial, log, scheme)
+        solution.stats.coarser = coarser
         free_dropped_objects(lattice.da.getComm())
         unused = unused_options()
         solution.stats.options = options_in_force()

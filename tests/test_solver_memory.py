@@ -1,4 +1,5 @@
-"""Repeated solves in one process (sweeps, tests, the bench) do not accumulate memory."""
+"""Repeated solves in one process do not accumulate memory; what a solve records of its
+grid-sequencing levels."""
 from petsc4py import PETSc
 
 from fcm_petsc.lattice import Lattice
@@ -28,3 +29,21 @@ def test_repeated_solves_free_their_petsc_objects():
         lattice.destroy()
         rss.append(resident_mb())
     assert rss[-1] - rss[2] < 6.0, [round(r, 1) for r in rss]
+
+
+def test_statistics_of_every_grid_sequencing_level():
+    """A scene's ``fcm_grid_sequence = 2``: the solves on 4h and 2h are kept, coarsest first.
+    Solved after a solve with the defaults, which used to leave ``-fcm_grid_sequence 1`` in
+    the options database, where it overrode every later scene's value."""
+    scene = scene_from_dict({"domain": {"width": 20.0, "depth": 10.0, "spacing": 0.25},
+                             "model": {"effects": ["splitting", "merging"]},
+                             "loads": [{"x": 10.0, "force": 1.0, "angle": 90.0, "width": 1.0}]})
+    nz, nx = scene.domain.shape
+    lattice = Lattice(nz, nx, 0.25, False, PETSc.COMM_WORLD)
+    problem = Problem.from_scene(scene)
+    assert len(solve(problem, lattice, {}).stats.coarser) == 1
+    stats = solve(problem, lattice, {"fcm_grid_sequence": "2"}).stats
+    assert [s.unknowns for s in stats.levels] == sorted(s.unknowns for s in stats.levels)
+    assert len(stats.coarser) == 2 and stats.levels[-1] is stats
+    assert all(s.converged and s.newton_iterations > 0 for s in stats.levels)
+    assert stats.newton_iterations_all_levels == sum(s.newton_iterations for s in stats.levels)

@@ -271,28 +271,9 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
     comm.barrier()
     t0 = time.perf_counter()
 
-    every = {"steps": 0, "linear": 0, "solves": 0, "notes": []}
-
     def log(line: str) -> None:
-        # the solver's progress lines are the only view of the Newton steps of every solve
-        # it makes (grid sequencing solves on coarser lattices first, load continuation
-        # repeats Newton): count them all; SolveStats holds the last fine solve only
-        text = line.strip()
-        if text.startswith("step"):
-            parts = text.split()
-            try:
-                step, lin = int(parts[1]), int(parts[parts.index("its") + 1])
-            except (ValueError, IndexError):
-                step, lin = -1, 0
-            if step == 0:
-                every["solves"] += 1
-            elif step > 0:
-                every["steps"] += 1
-                every["linear"] += lin
-            if echo is not None:
-                echo(line)
-        elif text.startswith(("grid sequencing", "load continuation")):
-            every["notes"].append(text.split(":")[0])
+        if echo is not None and line.lstrip().startswith("step"):
+            echo(line)
         elapsed = allmax(comm, time.perf_counter() - t0)
         if elapsed > time_limit:
             raise TimeLimit(f"wall-clock limit {time_limit:g} s exceeded after {elapsed:.0f} s")
@@ -322,11 +303,12 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
                peak_rss_mb=allsum(comm, peak_kb) / 1024.0,
                base_rss_mb=allsum(comm, base_kb) / 1024.0,
                memory_note="" if reset_ok else "lifetime peak (ru_maxrss): reset refused")
-    row.update(newton_its_all=every["steps"], linear_its_all=every["linear"],
-               snes_solves=every["solves"],
-               grid_sequencing=every["notes"].count("grid sequencing") > 0,
-               continuation_steps=every["notes"].count("load continuation"))
     if stats is not None:
+        row.update(newton_its_all=stats.newton_iterations_all_levels,
+                   linear_its_all=stats.linear_iterations_all_levels,
+                   snes_solves=sum(1 + len(s.continuation) for s in stats.levels),
+                   grid_sequencing=bool(stats.coarser),
+                   continuation_steps=sum(len(s.continuation) for s in stats.levels))
         per_step = list(stats.linear_iterations_per_step)
         row.update(newton_its=stats.newton_iterations, linear_its=stats.linear_iterations,
                    lin_per_step_mean=(stats.linear_iterations / stats.newton_iterations

@@ -111,7 +111,7 @@ class LatticeMultigrid:
     """
 
     def __init__(self, fine: Discretisation, max_levels: int, coarse_nodes: int,
-                 rediscretize_spacing: float, galerkin_cycles: int = 2):
+                 rediscretize_spacing: float, galerkin_cycles: int):
         self.galerkin_cycles = galerkin_cycles
         self.levels = [fine]
         while len(self.levels) < max_levels:
@@ -167,7 +167,8 @@ class LatticeMultigrid:
             lat = d.lattice
             how = ("fine Jacobian" if l == self.nlevels - 1 else
                    "rediscretised" if self.rediscretized[l] else "Galerkin RAP")
-            visits = f", {self.cycles(l)} visits of level {l - 1}" if l and self.cycles(l) > 1 else ""
+            w = l > 0 and self.cycles(l) > 1
+            visits = f", {self.cycles(l)} visits of level {l - 1}" if w else ""
             out.append(f"level {l}: {lat.nz} x {lat.nx} nodes, spacing {lat.h:g}, {how}{visits}")
         return "\n".join(out)
 

@@ -94,5 +94,6 @@ def test_w_cycle_only_where_the_fine_lattice_resolves_the_mean_free_path(h, w_le
     scene = scene_from_dict({"domain": {"width": 40.0, "depth": 20.0, "spacing": h},
                              "model": {"effects": ["splitting", "merging"]}, "loads": []})
     mg = LatticeMultigrid(Discretisation(fine, Problem.from_scene(scene), "second-order"),
-                          max_levels=20, coarse_nodes=100, rediscretize_spacing=0.5)
+                          max_levels=20, coarse_nodes=100, rediscretize_spacing=0.5,
+                          galerkin_cycles=2)
     assert [l for l in range(1, mg.nlevels) if mg.cycles(l) == 2] == w_levels, mg.describe()

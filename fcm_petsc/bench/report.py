@@ -71,7 +71,8 @@ def targets(out: Path) -> list[dict]:
 
     # time exponent (median of the runs, and the fastest run: contention only slows a run)
     for kind in ("periodic", "normal"):
-        mg = [r for r in sol if r["scene"] == kind and r["solver"] == "mg" and r.get("status") == "ok"]
+        mg = [r for r in sol
+              if r["scene"] == kind and r["solver"] == "mg" and r.get("status") == "ok"]
         if mg:
             ns = [r["unknowns"] for r in mg]
             ts = [r.get("wall_median_s") for r in mg]

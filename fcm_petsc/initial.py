@@ -14,7 +14,7 @@ from typing import Callable
 import numpy as np
 from petsc4py import PETSc
 
-from . import geometry
+from . import geometry, layout
 from .lattice import Lattice
 from .problem import Problem
 
@@ -26,11 +26,12 @@ class InitialGuessError(RuntimeError):
 def from_file(path: str | Path, problem: Problem) -> Callable[[Lattice, PETSc.Vec], None]:
     """A callback filling the unknown from the densities stored in ``path``."""
     path = Path(path)
-    _open(path).close()   # fail early, on every rank, with a clear message
+    _open(path)[0].close()   # fail early, on every rank, with a clear message
 
     def fill(lattice: Lattice, U: PETSc.Vec) -> None:
-        with _open(path) as f:
-            P = _densities_for(f, lattice)
+        f, header = _open(path)
+        with f:
+            P = _densities_for(f, header, lattice)
         missing = np.isnan(P)
         P = np.where(missing, np.broadcast_to(problem.background, P.shape), P)
         if problem.linearized:
@@ -41,23 +42,24 @@ def from_file(path: str | Path, problem: Problem) -> Callable[[Lattice, PETSc.Ve
 
 
 def _open(path: Path):
+    """The open file and its `layout.Header`, once checked."""
     import h5py
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
         raise InitialGuessError(f"{path}: cannot open as HDF5: {exc}") from exc
-    if not f.attrs.get("complete", False) or "P" not in f or "spacing" not in f.attrs:
+    try:
+        return f, layout.check(f)
+    except layout.LayoutError as exc:
         f.close()
-        raise InitialGuessError(f"{path}: not a complete fcm-run output file")
-    return f
+        raise InitialGuessError(f"{path}: not a complete fcm-run output file: {exc}") from None
 
 
-def _densities_for(f, lattice: Lattice) -> np.ndarray:
+def _densities_for(f, old: layout.Header, lattice: Lattice) -> np.ndarray:
     """The old densities at this rank's owned nodes (NaN where the old lattice has none)."""
     b = lattice.block
-    h_old = float(f.attrs["spacing"])
-    nz_old, nx_old = (int(f.attrs["nz"]), int(f.attrs["nx"]))
-    periodic_old = str(f.attrs.get("lateral", "open")) == "periodic"
+    h_old, nz_old, nx_old = old.spacing, old.nz, old.nx
+    periodic_old = old.scene.domain.periodic
     same = (nz_old, nx_old, periodic_old) == (lattice.nz, lattice.nx, lattice.periodic) \
         and abs(h_old - lattice.h) <= 1e-12 * lattice.h
     if same:

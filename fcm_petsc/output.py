@@ -5,12 +5,7 @@ each dataset collectively (no gather onto one rank); with a serial h5py on one r
 same code writes through the default driver.  It is written under a hidden temporary name
 in the target directory and renamed only once complete (its ``complete`` attribute is the
 last thing written), so a failed or killed run never leaves a file that looks finished.
-
-Layout (``SCHEMA_VERSION`` 1): datasets ``P`` (nz, nx, 6), ``x`` and ``z`` (nz, nx) node
-coordinates (z = depth, downwards), ``stress/xx``, ``stress/xz``, ``stress/zz`` (nz, nx);
-root attributes with the scene as solved (TOML), the background, the directions and the
-provenance; group ``solver`` with the solve's statistics and datasets
-``residual_history`` and ``linear_iterations_per_step``.
+What the files hold is `fcm_petsc.layout`'s.
 """
 from __future__ import annotations
 
@@ -20,9 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import model
-
-SCHEMA_VERSION = 1
+from . import layout
+from .layout import RootAttributes, SolverAttributes, SolverSeries, sidecar_paths
 
 
 class OutputError(RuntimeError):
@@ -32,11 +26,6 @@ class OutputError(RuntimeError):
     def __init__(self, message: str, status: int = 5):
         super().__init__(message)
         self.status = status
-
-
-def sidecar_paths(path: Path) -> dict[str, Path]:
-    """The XDMF and JSON files written next to ``path``."""
-    return {"xmf": path.with_suffix(".xmf"), "json": path.with_suffix(".json")}
 
 
 def check_writable(path: Path, overwrite: bool) -> None:
@@ -60,22 +49,22 @@ def _h5py():
     return h5py
 
 
-def write(path: Path, lattice, P: np.ndarray, attributes: dict, solver_attributes: dict,
-          series: dict[str, np.ndarray]) -> None:
+def write(path: Path, lattice, P: np.ndarray, root: RootAttributes, solver: SolverAttributes,
+          series: SolverSeries) -> None:
     """Write the run's HDF5 file and its sidecars (collective over the lattice's ranks).
 
-    ``P`` is this rank's owned block ``(ny, nx, 6)``; ``attributes`` go on the root,
-    ``solver_attributes`` and the 1-D ``series`` into group ``solver``.
+    ``P`` is this rank's owned block ``(ny, nx, 6)``; ``root`` goes on the root, ``solver`` and
+    ``series`` into group ``solver``.  Rank 0's records are written (HDF5 metadata must be the
+    same on every rank; timings differ slightly between ranks).
     """
     h5py = _h5py()
     mpi = lattice.da.getComm().tompi4py()
     tmp = path.with_name(f".{path.name}.partial-{os.getpid() if mpi.rank == 0 else 0}")
     tmp = Path(mpi.bcast(str(tmp), root=0))
+    root, solver, series = mpi.bcast((root, solver, series), root=0)
     b = lattice.block
-    shape = (lattice.nz, lattice.nx)
     sl = (slice(b.ys, b.ye), slice(b.xs, b.xe))
-    x, z = lattice.owned_coordinates()
-    stress = model.stress(P)
+    blocks = layout.field_values(P, *lattice.owned_coordinates())
     error = None
     try:
         collective = bool(h5py.get_config().mpi)
@@ -86,20 +75,10 @@ def write(path: Path, lattice, P: np.ndarray, attributes: dict, solver_attribute
         else:
             raise OutputError("this h5py has no MPI support: cannot write from several ranks")
         with f:
-            blocks = {"P": P, "x": x, "z": z, "stress/xx": stress["xx"],
-                      "stress/xz": stress["xz"], "stress/zz": stress["zz"]}
-            for name, block in blocks.items():
-                dset = f.create_dataset(name, shape=shape + block.shape[2:], dtype="f8")
-                _write_block(dset, sl, np.ascontiguousarray(block, dtype="f8"), collective)
-            for key, value in attributes.items():
-                f.attrs[key] = value
-            f.attrs["hdf5_driver"] = f.driver
-            group = f.create_group("solver")
-            for key, value in solver_attributes.items():
-                group.attrs[key] = value
-            for key, value in series.items():
-                group.create_dataset(key, data=np.asarray(value))
-            f.attrs["complete"] = True
+            for name, dset in layout.create_fields(f, lattice.nz, lattice.nx).items():
+                _write_block(dset, sl, blocks[name], collective)
+            layout.write_metadata(f, root, solver, series)
+            layout.mark_complete(f)
     except (OSError, OutputError) as exc:
         error = exc
     errors = mpi.allgather(None if error is None else f"{error}")
@@ -111,9 +90,8 @@ def write(path: Path, lattice, P: np.ndarray, attributes: dict, solver_attribute
     if mpi.rank == 0:
         os.replace(tmp, path)
         side = sidecar_paths(path)
-        _atomic_text(side["xmf"], xdmf(path.name, lattice.nz, lattice.nx))
-        summary = {"file": str(path), "nz": lattice.nz, "nx": lattice.nx,
-                   **{k: _jsonable(v) for k, v in solver_attributes.items()}}
+        _atomic_text(side["xmf"], layout.xdmf(path.name, lattice.nz, lattice.nx))
+        summary = layout.summary(path, lattice.nz, lattice.nx, solver)
         _atomic_text(side["json"], json.dumps(summary, indent=2) + "\n")
     mpi.Barrier()
 
@@ -130,45 +108,3 @@ def _atomic_text(path: Path, text: str) -> None:
     tmp = path.with_name(f".{path.name}.partial-{os.getpid()}")
     tmp.write_text(text)
     os.replace(tmp, path)
-
-
-def _jsonable(value):
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, np.ndarray):
-        return value.tolist()
-    return value
-
-
-def xdmf(h5_name: str, nz: int, nx: int) -> str:
-    """XDMF 2 text exposing ``P0..P5`` and the stresses on the 2DSMesh of ``x``, ``z``."""
-    def data(path: str, dims: str) -> str:
-        return (f'<DataItem Dimensions="{dims}" NumberType="Float" Precision="8" '
-                f'Format="HDF">{h5_name}:{path}</DataItem>')
-
-    attrs = []
-    for k in range(model.NDIR):
-        attrs.append(
-            f'<Attribute Name="P{k}" AttributeType="Scalar" Center="Node">'
-            f'<DataItem ItemType="HyperSlab" Dimensions="{nz} {nx}" Type="HyperSlab">'
-            f'<DataItem Dimensions="3 3" Format="XML">0 0 {k} 1 1 1 {nz} {nx} 1</DataItem>'
-            f'{data("/P", f"{nz} {nx} {model.NDIR}")}</DataItem></Attribute>')
-    for c in ("xx", "xz", "zz"):
-        attrs.append(f'<Attribute Name="stress_{c}" AttributeType="Scalar" Center="Node">'
-                     f'{data(f"/stress/{c}", f"{nz} {nx}")}</Attribute>')
-    body = "\n      ".join(attrs)
-    return f"""<?xml version="1.0" ?>
-<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>
-<Xdmf Version="2.0">
-  <Domain>
-    <Grid Name="fcm" GridType="Uniform">
-      <Topology TopologyType="2DSMesh" Dimensions="{nz} {nx}"/>
-      <Geometry GeometryType="X_Y">
-        {data("/x", f"{nz} {nx}")}
-        {data("/z", f"{nz} {nx}")}
-      </Geometry>
-      {body}
-    </Grid>
-  </Domain>
-</Xdmf>
-"""

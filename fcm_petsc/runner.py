@@ -5,7 +5,6 @@ Collective: every rank of the communicator calls :func:`run` with the same argum
 from __future__ import annotations
 
 import os
-import subprocess
 import sys
 import time
 from dataclasses import dataclass
@@ -17,12 +16,14 @@ import petsc4py
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from . import __version__, model
+from . import __version__
 from .diagnostics import Diagnostics, check
 from .initial import from_file
 from .lattice import Lattice
-from .output import SCHEMA_VERSION, OutputError, check_writable, write
+from .layout import RootAttributes, SolverAttributes, SolverSeries
+from .output import OutputError, check_writable, write
 from .problem import Problem
+from .provenance import git_commit
 from .scene import Scene, SceneError, estimate_memory_bytes, load_scene
 from .solver import SolveStats, solve
 
@@ -110,10 +111,9 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     diag = check(lattice, P, problem.background, problem.applied_force())
     write(path, lattice, P, _root_attributes(scene, problem, lattice, stats.options, initial_guess),
           _solver_attributes(stats, diag),
-          {"residual_history": np.asarray(stats.residual_history, dtype=float),
-           "linear_iterations_per_step": np.asarray(stats.linear_iterations_per_step,
-                                                    dtype=np.int64),
-           "row_force_z": diag.row_force_z, "row_force_x": diag.row_force_x})
+          SolverSeries(residual_history=stats.residual_history,
+                       linear_iterations_per_step=stats.linear_iterations_per_step,
+                       row_force_z=diag.row_force_z, row_force_x=diag.row_force_x))
     log(f"{'converged' if stats.converged else 'not converged'} ({stats.reason}): "
         f"{stats.newton_iterations} Newton steps, {stats.linear_iterations} linear iterations, "
         f"{lattice.unknowns:,} unknowns, setup {stats.setup_seconds:.2f} s, solve "
@@ -123,63 +123,48 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
 
 
 def _root_attributes(scene: Scene, problem: Problem, lattice: Lattice,
-                     options: dict[str, str], initial_guess) -> dict:
+                     options: dict[str, str], initial_guess) -> RootAttributes:
     import h5py
     import mpi4py
     mpi = lattice.da.getComm().tompi4py()
-    return {
-        "schema_version": SCHEMA_VERSION,
-        "scene": scene.to_toml(),
-        "background": np.asarray(problem.background, dtype=float),
-        "directions": model.DIRECTIONS,
-        "spacing": lattice.h, "nx": lattice.nx, "nz": lattice.nz,
-        "width": scene.domain.width, "depth": scene.domain.depth,
-        "lateral": scene.domain.lateral, "surface": scene.domain.surface,
-        "linearized": problem.linearized,
-        "fcm_petsc_version": __version__,
-        "petsc_version": ".".join(str(v) for v in PETSc.Sys.getVersion()),
-        "petsc4py_version": petsc4py.__version__,
-        "mpi4py_version": mpi4py.__version__,
-        "h5py_version": h5py.version.version,
-        "numpy_version": np.__version__,
-        "mpi_size": mpi.size,
-        "git_commit": mpi.bcast(_git_commit() if mpi.rank == 0 else None, root=0),
-        "petsc_options": " ".join(f"-{k} {v}".rstrip() for k, v in sorted(options.items())),
-        "command_line": " ".join(sys.argv),
-        "initial_guess": "" if initial_guess is None else str(Path(initial_guess).resolve()),
-        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
-    }
+    return RootAttributes(
+        scene=scene.to_toml(),
+        background=problem.background,
+        spacing=lattice.h, nx=lattice.nx, nz=lattice.nz,
+        width=scene.domain.width, depth=scene.domain.depth,
+        lateral=scene.domain.lateral, surface=scene.domain.surface,
+        linearized=problem.linearized,
+        fcm_petsc_version=__version__,
+        petsc_version=".".join(str(v) for v in PETSc.Sys.getVersion()),
+        petsc4py_version=petsc4py.__version__,
+        mpi4py_version=mpi4py.__version__,
+        h5py_version=h5py.version.version,
+        numpy_version=np.__version__,
+        mpi_size=mpi.size,
+        git_commit=mpi.bcast(git_commit() if mpi.rank == 0 else None, root=0),
+        petsc_options=" ".join(f"-{k} {v}".rstrip() for k, v in sorted(options.items())),
+        command_line=" ".join(sys.argv),
+        initial_guess="" if initial_guess is None else str(Path(initial_guess).resolve()),
+        created=time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    )
 
 
-def _solver_attributes(stats: SolveStats, diag: Diagnostics) -> dict:
-    return {
-        "converged": stats.converged, "reason": stats.reason,
-        "linear_reason": stats.linear_reason, "linear_problem": stats.linear_problem,
-        "physical": diag.physical, "finite": diag.finite,
-        "newton_iterations": stats.newton_iterations,
-        "jacobian_evaluations": stats.jacobian_evaluations,
-        "linear_iterations": stats.linear_iterations,
-        "setup_seconds": stats.setup_seconds, "solve_seconds": stats.solve_seconds,
-        "unknowns": stats.unknowns, "final_residual": stats.final_residual,
-        "min_density": diag.min_density,
-        "min_density_location": np.asarray(diag.min_location, dtype=float),
-        "max_density": diag.max_density,
-        "force_balance_deviation": diag.force_balance_deviation,
-        "multigrid": stats.multigrid,
-    }
-
-
-def _git_commit() -> str:
-    here = Path(__file__).resolve().parent
-    try:
-        out = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
-                             text=True, timeout=10)
-        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--", "."],
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
-    commit = out.stdout.strip()
-    return (commit + ("-dirty" if dirty else "")) if out.returncode == 0 and commit else "unknown"
+def _solver_attributes(stats: SolveStats, diag: Diagnostics) -> SolverAttributes:
+    return SolverAttributes(
+        converged=stats.converged, reason=stats.reason,
+        linear_reason=stats.linear_reason, linear_problem=stats.linear_problem,
+        physical=diag.physical, finite=diag.finite,
+        newton_iterations=stats.newton_iterations,
+        jacobian_evaluations=stats.jacobian_evaluations,
+        linear_iterations=stats.linear_iterations,
+        setup_seconds=stats.setup_seconds, solve_seconds=stats.solve_seconds,
+        unknowns=stats.unknowns, final_residual=stats.final_residual,
+        min_density=diag.min_density,
+        min_density_location=diag.min_location,
+        max_density=diag.max_density,
+        force_balance_deviation=diag.force_balance_deviation,
+        multigrid=stats.multigrid,
+    )
 
 
 def _available_memory() -> int:

@@ -1,0 +1,432 @@
+"""The layout of fcm-run's output files, for the writer and for every reader.
+
+A run writes ``NAME.h5`` and two sidecars next to it: ``NAME.xmf`` (XDMF 2 describing the
+fields, for ParaView or VisIt) and ``NAME.json`` (the solve's statistics).  The HDF5 file holds
+the fields as datasets indexed ``[row j, node i]``, the scene and the provenance as root
+attributes, and the solve's statistics in group ``solver``; the root attribute ``complete`` is
+written last.  Every name, shape and meaning is stated here once: `fcm_petsc.output` writes
+through this module, `fcm_petsc.initial` and `postprocess` read through it, and the tables of
+``docs/output.md`` are generated from it (``python -m fcm_petsc.layout --markdown``).
+
+Conventions are those of ``docs/model.md``: lengths in units of the mean free path λ, ``z`` the
+depth below the surface (downwards), densities and stresses in units with a·D·f* = 1,
+compression positive.
+
+Pure Python and numpy, like `fcm_petsc.scene`: no PETSc, MPI or h5py import, so that serial
+readers stay light.  Functions taking a file ``f`` take an open ``h5py.File``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from . import model
+from .scene import Scene, SceneError, scene_from_dict
+
+if TYPE_CHECKING:
+    import h5py
+
+#: Version of this layout; a reader refuses versions it does not know.
+SCHEMA_VERSION = 1
+#: Every version the writer has written, hence the versions the readers understand.
+KNOWN_VERSIONS = (1,)
+#: Root attribute, true, written after everything else: a file without it is incomplete.
+COMPLETE = "complete"
+#: Root attribute naming the HDF5 driver that wrote the file (``mpio`` in parallel).
+HDF5_DRIVER = "hdf5_driver"
+#: The group holding the solve's statistics.
+SOLVER = "solver"
+#: The stress components, each a dataset ``stress/<component>``.
+STRESS_COMPONENTS = ("xx", "xz", "zz")
+#: Scene keys a stored scene states explicitly, defaults or not (the readers use them).
+STORED_SCENE_KEYS = {"domain": ("width", "depth", "spacing", "lateral"),
+                     "loads": ("x", "force", "angle", "width")}
+
+
+class LayoutError(ValueError):
+    """A file is not a complete fcm-run output of a known schema version; the message is one
+    line naming the problem (the reader adds the file's name)."""
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One dataset or attribute: its HDF5 ``name``, the ``kind`` of its values, its ``shape``
+    (``()`` for a scalar; ``"nz"``, ``"nx"`` for the lattice's sizes, ``"n"`` for a length that
+    varies), its ``meaning`` with units, and whether readers refuse a file without it."""
+    name: str
+    kind: str
+    shape: tuple[int | str, ...]
+    meaning: str
+    required: bool = False
+
+    def expected_shape(self, nz: int, nx: int) -> tuple[int, ...] | None:
+        """The shape on an ``nz`` x ``nx`` lattice; None when a length varies."""
+        sizes = {"nz": nz, "nx": nx}
+        if any(isinstance(n, str) and n not in sizes for n in self.shape):
+            return None
+        return tuple(sizes.get(n, n) for n in self.shape)
+
+
+def _item(kind: str, meaning: str, shape: tuple[int | str, ...] = (), required: bool = False,
+          **default: Any) -> Any:
+    """A field of the attribute records below, documented by its `Entry`."""
+    return field(metadata={"kind": kind, "shape": shape, "meaning": meaning,
+                           "required": required}, **default)
+
+
+def entries(record: type) -> tuple[Entry, ...]:
+    """The `Entry` of every field of one of the records below, in order."""
+    return tuple(Entry(f.name, **f.metadata) for f in dataclasses.fields(record))
+
+
+#: The field datasets, ``float64``, written block by block by every rank.
+FIELDS = (
+    Entry("P", "float64", ("nz", "nx", model.NDIR),
+          "chain densities P_k, k = 0..5 along `directions`", True),
+    Entry("x", "float64", ("nz", "nx"), "node abscissa x = (i + (j mod 2)/2) h (λ)", True),
+    Entry("z", "float64", ("nz", "nx"), "node depth z = j h √3/2 below the surface (λ)", True),
+    *(Entry(f"stress/{c}", "float64", ("nz", "nx"),
+            f"σ_{c} = Σ_k n_k{c[0]} n_k{c[1]} P_k (compression positive)", True)
+      for c in STRESS_COMPONENTS),
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RootAttributes:
+    """The root attributes of an output file, but for `HDF5_DRIVER` and `COMPLETE` (the
+    writer's: see `WRITER_ATTRIBUTES`)."""
+    schema_version: int = _item("int64", "version of this layout", required=True,
+                                default=SCHEMA_VERSION)
+    scene: str = _item("string", "the scene as solved: TOML with every default filled in",
+                       required=True)
+    background: np.ndarray = _item("float64", "uniform background densities P_k", (model.NDIR,),
+                                   True)
+    directions: np.ndarray = _item(
+        "float64", "unit vectors n_k = (cos θ_k, −sin θ_k), θ_k = 60° k, in (x, z)",
+        (model.NDIR, 2), True, default_factory=model.DIRECTIONS.copy)
+    spacing: float = _item("float64", "node spacing h along x (λ)", required=True)
+    nx: int = _item("int64", "nodes per row", required=True)
+    nz: int = _item("int64", "rows", required=True)
+    width: float = _item("float64", "domain width (λ)")
+    depth: float = _item("float64", "domain depth (λ)")
+    lateral: str = _item("string", "sides: `open` or `periodic` (period = width)")
+    surface: str = _item("string", "surface condition: `traction` or `inflow`")
+    linearized: bool = _item("bool", "solved for the perturbation about the background")
+    fcm_petsc_version: str = _item("string", "version of fcm-petsc", required=True)
+    petsc_version: str = _item("string", "version of PETSc", required=True)
+    petsc4py_version: str = _item("string", "version of petsc4py")
+    mpi4py_version: str = _item("string", "version of mpi4py")
+    h5py_version: str = _item("string", "version of h5py")
+    numpy_version: str = _item("string", "version of numpy")
+    mpi_size: int = _item("int64", "number of MPI ranks of the run", required=True)
+    git_commit: str = _item("string", "commit of the code, `-dirty` if changed, else `unknown`",
+                            required=True)
+    petsc_options: str = _item("string", "every PETSc option in force, as `-name value` words",
+                               required=True)
+    command_line: str = _item("string", "the command that ran", required=True)
+    initial_guess: str = _item("string", "absolute path of the file Newton started from, or empty")
+    created: str = _item("string", "local time the file was written, ISO 8601")
+
+
+#: The root attributes the writer adds itself.
+WRITER_ATTRIBUTES = (
+    Entry(HDF5_DRIVER, "string", (), "HDF5 driver that wrote the file (`mpio` in parallel)"),
+    Entry(COMPLETE, "bool", (), "true, written after everything else", True),
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SolverAttributes:
+    """The attributes of group `SOLVER`; also the body of the JSON sidecar."""
+    converged: bool = _item("bool", "SNES converged and the final residual is finite",
+                            required=True)
+    reason: str = _item("string", "SNES converged reason, e.g. `CONVERGED_FNORM_ABS`",
+                        required=True)
+    linear_reason: str = _item("string", "KSP converged reason of the last linear solve")
+    linear_problem: bool = _item("bool", "the scene is linear: one linear solve, no Newton")
+    physical: bool = _item("bool", "finite and no density negative beyond round-off",
+                           required=True)
+    finite: bool = _item("bool", "every density is finite")
+    newton_iterations: int = _item("int64", "Newton steps (1 for a linear scene)", required=True)
+    jacobian_evaluations: int = _item("int64", "Jacobian assemblies")
+    linear_iterations: int = _item("int64", "Krylov iterations, all steps", required=True)
+    setup_seconds: float = _item("float64", "wall time of the set-up (s)", required=True)
+    solve_seconds: float = _item("float64", "wall time of the solve (s)", required=True)
+    unknowns: int = _item("int64", "6 nx nz", required=True)
+    final_residual: float = _item("float64", "‖F‖₂ at the solution")
+    min_density: float = _item("float64", "smallest chain density", required=True)
+    min_density_location: np.ndarray = _item("float64", "x, z (λ) and chain k of `min_density`",
+                                             (3,))
+    max_density: float = _item("float64", "largest chain density")
+    force_balance_deviation: float = _item(
+        "float64", "largest |row force − applied force| over the rows, either component")
+    multigrid: str = _item("string", "the multigrid hierarchy, one line per level")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SolverSeries:
+    """The datasets of group `SOLVER`."""
+    residual_history: np.ndarray = _item(
+        "float64", "‖F‖₂ before each Newton step and after the last (the attempts of a load "
+        "continuation one after the other); for a linear scene, after its solve", ("n",), True)
+    linear_iterations_per_step: np.ndarray = _item("int64", "Krylov iterations of each step",
+                                                   ("n",))
+    row_force_z: np.ndarray = _item("float64", "normal force through each row, "
+                                    "h Σ_i (σ_zz − σ_zz,bg)", ("nz",))
+    row_force_x: np.ndarray = _item("float64", "shear force through each row, "
+                                    "h Σ_i (σ_xz − σ_xz,bg)", ("nz",))
+
+
+ROOT = entries(RootAttributes) + WRITER_ATTRIBUTES
+SOLVER_ATTRIBUTES = entries(SolverAttributes)
+#: Every dataset, by its path from the root.
+DATASETS = FIELDS + tuple(dataclasses.replace(e, name=f"{SOLVER}/{e.name}")
+                          for e in entries(SolverSeries))
+
+
+# -- writing ---------------------------------------------------------------------------------
+
+def sidecar_paths(path: Path) -> dict[str, Path]:
+    """The XDMF and JSON files written next to the HDF5 file ``path``."""
+    return {"xmf": path.with_suffix(".xmf"), "json": path.with_suffix(".json")}
+
+
+def field_values(P: np.ndarray, x: np.ndarray, z: np.ndarray) -> dict[str, np.ndarray]:
+    """The `FIELDS` of densities ``P`` (..., 6) at nodes ``x, z`` (...), by name."""
+    stress = model.stress(P)
+    values = {"P": P, "x": x, "z": z, **{f"stress/{c}": stress[c] for c in STRESS_COMPONENTS}}
+    return {e.name: np.ascontiguousarray(values[e.name], dtype=e.kind) for e in FIELDS}
+
+
+def create_fields(f: h5py.File, nz: int, nx: int) -> dict[str, h5py.Dataset]:
+    """Create the `FIELDS` datasets of an ``nz`` x ``nx`` lattice in ``f``; return them by name."""
+    return {e.name: f.create_dataset(e.name, shape=e.expected_shape(nz, nx), dtype=e.kind)
+            for e in FIELDS}
+
+
+def write_metadata(f: h5py.File, root: RootAttributes, solver: SolverAttributes,
+                   series: SolverSeries) -> None:
+    """Write the root attributes (with `HDF5_DRIVER`) and group `SOLVER` into ``f``.
+
+    Collective under the ``mpio`` driver: every rank passes the same values.
+    """
+    _write_record(f.attrs, root)
+    f.attrs[HDF5_DRIVER] = f.driver
+    group = f.create_group(SOLVER)
+    _write_record(group.attrs, solver)
+    for e in entries(SolverSeries):
+        group.create_dataset(e.name, data=np.asarray(getattr(series, e.name), dtype=e.kind))
+
+
+def mark_complete(f: h5py.File) -> None:
+    """Set `COMPLETE`: the last write of a file, once everything else is in it."""
+    f.attrs[COMPLETE] = True
+
+
+def _write_record(attrs, record) -> None:
+    """Write ``record``'s fields as attributes, numbers in their `Entry`'s kind."""
+    for e in entries(type(record)):
+        value = getattr(record, e.name)
+        attrs[e.name] = value if e.kind == "string" else np.asarray(value, dtype=e.kind)
+
+
+def summary(path: Path, nz: int, nx: int, solver: SolverAttributes) -> dict[str, Any]:
+    """The JSON sidecar: the HDF5 file's name, the lattice size and `SolverAttributes`."""
+    return {"file": str(path), "nz": nz, "nx": nx, **plain(solver, strict_json=True)}
+
+
+def xdmf(h5_name: str, nz: int, nx: int) -> str:
+    """XDMF 2 text exposing ``P0..P5`` and the stresses on the 2DSMesh of ``x``, ``z``."""
+    def data(path: str, dims: str) -> str:
+        return (f'<DataItem Dimensions="{dims}" NumberType="Float" Precision="8" '
+                f'Format="HDF">{h5_name}:/{path}</DataItem>')
+
+    attrs = [f'<Attribute Name="P{k}" AttributeType="Scalar" Center="Node">'
+             f'<DataItem ItemType="HyperSlab" Dimensions="{nz} {nx}" Type="HyperSlab">'
+             f'<DataItem Dimensions="3 3" Format="XML">0 0 {k} 1 1 1 {nz} {nx} 1</DataItem>'
+             f'{data("P", f"{nz} {nx} {model.NDIR}")}</DataItem></Attribute>'
+             for k in range(model.NDIR)]
+    attrs += [f'<Attribute Name="stress_{c}" AttributeType="Scalar" Center="Node">'
+              f'{data(f"stress/{c}", f"{nz} {nx}")}</Attribute>' for c in STRESS_COMPONENTS]
+    body = "\n      ".join(attrs)
+    return f"""<?xml version="1.0" ?>
+<!DOCTYPE Xdmf SYSTEM "Xdmf.dtd" []>
+<Xdmf Version="2.0">
+  <Domain>
+    <Grid Name="fcm" GridType="Uniform">
+      <Topology TopologyType="2DSMesh" Dimensions="{nz} {nx}"/>
+      <Geometry GeometryType="X_Y">
+        {data("x", f"{nz} {nx}")}
+        {data("z", f"{nz} {nx}")}
+      </Geometry>
+      {body}
+    </Grid>
+  </Domain>
+</Xdmf>
+"""
+
+
+# -- reading ---------------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Header:
+    """What a checked file says about itself: lattice ``nz`` x ``nx`` of spacing ``spacing``
+    (λ), its stored scene parsed (``scene``) and as a TOML table (``scene_table``)."""
+    nz: int
+    nx: int
+    spacing: float
+    scene: Scene
+    scene_table: dict[str, Any]
+
+
+def check(f: h5py.File) -> Header:
+    """Check that ``f`` is a complete output of a known schema version with every required
+    attribute and dataset, in its shape; raise `LayoutError` otherwise.
+
+    Reads attributes and dataset shapes only, never the fields.
+    """
+    import h5py
+    attrs = f.attrs
+    complete = attrs.get(COMPLETE)
+    if not (isinstance(complete, (bool, np.bool_)) and complete):
+        state = "missing" if complete is None else f"{complete!r}"
+        raise LayoutError(f"incomplete: root attribute '{COMPLETE}' is {state}, not true "
+                          f"(run interrupted or still writing?)")
+    version = attrs.get("schema_version")
+    if not isinstance(version, (int, np.integer)) or int(version) not in KNOWN_VERSIONS:
+        raise LayoutError(f"unknown schema_version {version!r} "
+                          f"(this reader knows {KNOWN_VERSIONS})")
+    _require("root attribute", [e.name for e in ROOT if e.required and e.name not in attrs])
+    _require("dataset", [e.name for e in DATASETS if e.required
+                         and not isinstance(f.get(e.name), h5py.Dataset)])
+    solver = f[SOLVER].attrs
+    _require("solver attribute", [e.name for e in SOLVER_ATTRIBUTES
+                                  if e.required and e.name not in solver])
+
+    nz, nx, spacing = int(attrs["nz"]), int(attrs["nx"]), float(attrs["spacing"])
+    if nz < 2 or nx < 2 or not spacing > 0:
+        raise LayoutError(f"lattice too small or spacing not positive (nz={nz}, nx={nx}, "
+                          f"spacing={spacing})")
+    for e in DATASETS:
+        shape = e.expected_shape(nz, nx)
+        if shape is not None and e.name in f and f[e.name].shape != shape:
+            raise LayoutError(f"dataset {e.name} has shape {f[e.name].shape}, expected {shape}")
+    background = np.asarray(attrs["background"], dtype=float)
+    directions = np.asarray(attrs["directions"], dtype=float)
+    if background.shape != (model.NDIR,) or directions.shape != (model.NDIR, 2):
+        raise LayoutError(f"background shape {background.shape} / directions shape "
+                          f"{directions.shape}, expected (6,) / (6, 2)")
+    if not np.allclose(directions, model.DIRECTIONS, atol=1e-12):
+        raise LayoutError("directions differ from the model's n_k = (cos θ_k, -sin θ_k)")
+    scene, table = read_scene(plain(attrs["scene"]))
+    return Header(nz, nx, spacing, scene, table)
+
+
+def _require(what: str, missing: list[str]) -> None:
+    if missing:
+        raise LayoutError(f"missing {what}(s) {', '.join(missing)}")
+
+
+def read_scene(text: str) -> tuple[Scene, dict[str, Any]]:
+    """The stored scene ``text`` read by the scene reader, and as a TOML table; `LayoutError`
+    when it is not valid TOML, not a valid scene or lacks one of `STORED_SCENE_KEYS`."""
+    if not isinstance(text, str):
+        raise LayoutError(f"scene attribute is {type(text).__name__}, not TOML text")
+    try:
+        table = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise LayoutError(f"scene attribute is not valid TOML ({exc})") from None
+    domain = table.get("domain", {})
+    absent = [key for key in STORED_SCENE_KEYS["domain"] if key not in domain]
+    if absent:
+        raise LayoutError("scene lacks " + ", ".join(f"domain.{key}" for key in absent))
+    for number, load in enumerate(table.get("loads", []), start=1):
+        absent = [key for key in STORED_SCENE_KEYS["loads"]
+                  if not isinstance(load.get(key), (int, float))]
+        if absent:
+            raise LayoutError(f"scene load {number} lacks numeric {', '.join(absent)}")
+    try:
+        return scene_from_dict(table, "scene attribute"), table
+    except SceneError as exc:
+        raise LayoutError(str(exc)) from None
+
+
+def plain(value: Any, *, strict_json: bool = False) -> Any:
+    """``value`` in built-in Python types: dataclasses and mappings as dicts, sequences and
+    arrays as lists, numpy scalars as Python numbers, bytes decoded.  With ``strict_json``
+    NaN and infinities become None, so that `json.dumps` writes standard JSON."""
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        value = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
+    if isinstance(value, dict):
+        return {str(k): plain(v, strict_json=strict_json) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [plain(v, strict_json=strict_json) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, bytes):
+        return value.decode()
+    if strict_json and isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+# -- the documentation ----------------------------------------------------------------------
+
+#: The generated part of ``docs/output.md`` lies between these lines.
+MARKDOWN_BEGIN = "<!-- tables generated by `python -m fcm_petsc.layout --markdown docs/output.md` -->"
+MARKDOWN_END = "<!-- end of generated tables -->"
+
+
+def markdown() -> str:
+    """Markdown tables of the datasets and attributes (the generated part of docs/output.md)."""
+    def table(title: str, rows: tuple[Entry, ...]) -> list[str]:
+        lines = [f"### {title}", "", "| name | type | shape | meaning | required |",
+                 "|---|---|---|---|---|"]
+        for e in rows:
+            shape = "(" + ", ".join(map(str, e.shape)) + ("," if len(e.shape) == 1 else "") + ")"
+            meaning = e.meaning.replace("|", "\\|")
+            lines.append(f"| `{e.name}` | {e.kind} | {shape if e.shape else 'scalar'} | "
+                         f"{meaning} | {'yes' if e.required else ''} |")
+        return lines + [""]
+
+    lines = [MARKDOWN_BEGIN, "", f"Schema version {SCHEMA_VERSION}.", ""]
+    lines += table("Datasets", DATASETS)
+    lines += table("Root attributes", ROOT)
+    lines += table(f"Attributes of group `{SOLVER}`", SOLVER_ATTRIBUTES)
+    return "\n".join(lines + [MARKDOWN_END]) + "\n"
+
+
+def replace_generated(page: str) -> str:
+    """``page`` with its generated part (between the marker lines) made current."""
+    head, begin, rest = page.partition(MARKDOWN_BEGIN)
+    _, end, tail = rest.partition(MARKDOWN_END)
+    if not (begin and end):
+        raise ValueError("the page lacks the marker lines of the generated tables")
+    return head + markdown().rstrip("\n") + tail
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m fcm_petsc.layout --markdown [PAGE]``: print the tables, or update PAGE."""
+    import argparse
+    p = argparse.ArgumentParser(prog="python -m fcm_petsc.layout", description=main.__doc__)
+    p.add_argument("--markdown", nargs="?", const="-", required=True, metavar="PAGE",
+                   help="print the Markdown tables, or rewrite them in PAGE")
+    page = p.parse_args(argv).markdown
+    if page == "-":
+        sys.stdout.write(markdown())
+    else:
+        Path(page).write_text(replace_generated(Path(page).read_text()))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -22,6 +22,8 @@ import sys
 import time
 from pathlib import Path
 
+from ..provenance import git_commit as _git_commit
+
 STUDY_ORDER = ("accuracy", "workprecision", "solvers", "workunits", "iterations", "parallel",
                "report")
 CHOICES = STUDY_ORDER + ("all",)
@@ -155,17 +157,6 @@ def _record_invocation(out: Path, argv, todo, plan, ranks, started) -> None:
              "fcm_petsc": __version__, "git": _git_commit()}
     with open(out / "runs.jsonl", "a") as f:
         f.write(json.dumps(entry) + "\n")
-
-
-def _git_commit() -> str:
-    import subprocess
-    here = Path(__file__).resolve().parent
-    try:
-        r = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
-                           text=True, timeout=10)
-        return r.stdout.strip() or "unknown"
-    except (OSError, subprocess.SubprocessError):
-        return "unknown"
 
 
 if __name__ == "__main__":

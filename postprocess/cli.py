@@ -10,7 +10,6 @@ short table.  Bad input: one line on stderr, exit status 2.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import math
 import sys
@@ -19,6 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from fcm_petsc.layout import plain
 
 from .comparisons import WidthSeries, domain_size_change, layer_bases, superposition, width_series
 from .figures import response_figure, superposition_figure
@@ -57,7 +58,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         outs = [read_output(path) for path in args.files]
         args.out.mkdir(parents=True, exist_ok=True)
         summary = _analyse(outs, _labels(args.files), args.depths, args.distances, args.out)
-        (args.out / SUMMARY).write_text(json.dumps(_jsonable(summary), indent=1) + "\n")
+        (args.out / SUMMARY).write_text(json.dumps(plain(summary, strict_json=True), indent=1) + "\n")
     except (OutputFileError, OSError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
@@ -290,18 +291,3 @@ def _labels(paths: Sequence[Path]) -> list[str]:
             label = f"{path.stem}_{n}"
         labels.append(label)
     return labels
-
-
-def _jsonable(value: Any) -> Any:
-    """Plain JSON values (NaN and infinities become null)."""
-    if dataclasses.is_dataclass(value):
-        return {f.name: _jsonable(getattr(value, f.name)) for f in dataclasses.fields(value)}
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value

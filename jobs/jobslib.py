@@ -94,13 +94,6 @@ def normal_scene(width: float, depth: float, spacing: float, loads: Sequence[tup
     return scene
 
 
-def lattice_unknowns(width: float, depth: float, spacing: float, periodic: bool = False) -> int:
-    """6 nx nz, counted as docs/model.md does (without importing the solver)."""
-    nx = round(width / spacing) + (0 if periodic else 1)
-    nz = round(depth / (spacing * 3 ** 0.5 / 2)) + 1
-    return 6 * nx * nz
-
-
 # --- output folders --------------------------------------------------------------------------
 
 def prepare_output_dir(path: Path, force: bool = False) -> Path:

@@ -1,0 +1,141 @@
+"""The output layout is one contract: files written before a change still read, files written
+after it have the same layout, and ``docs/output.md`` states what the code writes."""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import re
+import shutil
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from conftest import ROOT, fcm_run
+from schema1_readback import DATA, FIXTURES, readback, reference
+
+from fcm_petsc import layout
+from postprocess import read_output
+from postprocess.synthetic import write_response
+
+#: Root attributes that say when, how and by what the file was made, not what it holds.
+PROVENANCE = {"created", "command_line", "git_commit", "initial_guess", "fcm_petsc_version",
+              "petsc_version", "petsc4py_version", "mpi4py_version", "h5py_version",
+              "numpy_version", "petsc_options", "hdf5_driver"}
+
+
+def _tree(f: h5py.File) -> dict[str, tuple]:
+    """Every dataset's shape and dtype, every attribute's Python type and array shape."""
+    items: dict[str, tuple] = {}
+    f.visititems(lambda name, obj: items.__setitem__(name, (obj.shape, obj.dtype.str))
+                 if isinstance(obj, h5py.Dataset) else None)
+    for where in ("", layout.SOLVER):
+        for name, value in f[where or "/"].attrs.items():
+            items[f"{where}@{name}"] = (type(layout.plain(value)), np.shape(value))
+    return items
+
+
+@pytest.mark.parametrize("name", FIXTURES)
+def test_files_written_before_the_layout_module_read_as_they_did(name):
+    """``read_output`` and ``initial.from_file`` give exactly what they gave at 57908a2."""
+    arrays, values = readback(name)
+    expected_arrays, expected_values = reference(name)
+    assert arrays.keys() == expected_arrays.keys()
+    for key, expected in expected_arrays.items():
+        # the same bytes read by the same arithmetic: equal, not close
+        assert np.array_equal(arrays[key], expected, equal_nan=True), key
+    assert json.loads(json.dumps(values)) == expected_values
+    nz, nx, _ = arrays["guess_same"].shape
+    assert arrays["guess_finer"].shape[0] == 2 * nz - 1     # the twice-finer lattice
+
+
+@pytest.mark.mpi
+@pytest.mark.parametrize("name", FIXTURES)
+def test_a_file_written_now_has_the_layout_of_one_written_before(name, tmp_path):
+    """The same scene on the same two ranks: the same datasets and attributes, in the same
+    types and shapes; the same lattice; the same solution to solver tolerance; the same
+    sidecars."""
+    out = tmp_path / f"{name}.h5"
+    r = fcm_run([DATA / f"{name}.toml", "-o", out], nprocs=2)
+    assert r.returncode == 0, r.stderr
+    old_path = DATA / f"{name}.h5"
+    with h5py.File(old_path) as old, h5py.File(out) as new:
+        assert _tree(new) == _tree(old)
+        for key in old.attrs.keys() - PROVENANCE - {"scene"}:
+            assert np.array_equal(new.attrs[key], old.attrs[key]), key
+        assert np.array_equal(new["x"], old["x"]) and np.array_equal(new["z"], old["z"])
+    before, now = read_output(old_path), read_output(out)
+    assert now.scene == before.scene
+    assert now.provenance.keys() == before.provenance.keys()
+    assert now.solver.keys() == before.solver.keys()
+    # Both solves converged to |F| < 1e-12 on a lattice of 1000 unknowns whose Jacobian is well
+    # conditioned (an M-matrix-like transport operator): solutions agree far below 1e-9.
+    scale = np.max(np.abs(before.P))
+    assert np.max(np.abs(now.P - before.P)) <= 1e-9 * scale
+    for key in layout.STRESS_COMPONENTS:
+        assert np.max(np.abs(now.stress[key] - before.stress[key])) <= 1e-9 * scale
+    side_old, side_new = layout.sidecar_paths(old_path), layout.sidecar_paths(out)
+    assert side_new["xmf"].read_text() == side_old["xmf"].read_text()
+    summary_old = json.loads(side_old["json"].read_text())
+    summary_new = json.loads(side_new["json"].read_text())
+    assert list(summary_new) == list(summary_old)
+    assert {k: type(v) for k, v in summary_new.items()} == {k: type(v) for k, v in
+                                                            summary_old.items()}
+
+
+@pytest.mark.parametrize("name", FIXTURES)
+def test_the_layout_tables_name_everything_fcm_run_writes(name):
+    with h5py.File(DATA / f"{name}.h5") as f:
+        datasets: list[str] = []
+        f.visititems(lambda path, obj: datasets.append(path)
+                     if isinstance(obj, h5py.Dataset) else None)
+        assert sorted(datasets) == sorted(e.name for e in layout.DATASETS)
+        assert sorted(f.attrs) == sorted(e.name for e in layout.ROOT)
+        assert sorted(f[layout.SOLVER].attrs) == sorted(e.name for e in layout.SOLVER_ATTRIBUTES)
+        nz, nx = int(f.attrs["nz"]), int(f.attrs["nx"])
+        for e in layout.DATASETS:
+            assert e.expected_shape(nz, nx) in (None, f[e.name].shape), e.name
+            assert f[e.name].dtype == np.dtype(e.kind), e.name
+
+
+def test_synthetic_files_have_the_whole_layout(tmp_path):
+    path = write_response(tmp_path / "s.h5", width=6.0, depth=3.0, spacing=0.5)
+    with h5py.File(path) as synthetic, h5py.File(DATA / f"{FIXTURES[0]}.h5") as real:
+        assert _tree(synthetic).keys() == _tree(real).keys()
+        header = layout.check(synthetic)
+    assert (header.nz, header.nx) == (8, 13) and header.scene.model.linearize
+
+
+def test_initial_guess_reader_refuses_an_incomplete_file(tmp_path):
+    from fcm_petsc.initial import InitialGuessError, from_file
+    path = tmp_path / "cut.h5"
+    shutil.copy(DATA / f"{FIXTURES[0]}.h5", path)
+    with h5py.File(path, "r+") as f:
+        f.attrs[layout.COMPLETE] = False
+    with pytest.raises(InitialGuessError, match=f"^{re.escape(str(path))}: .*incomplete: root"):
+        from_file(path, problem=None)
+
+
+def test_docs_page_has_the_tables_of_the_code():
+    page = (ROOT / "docs" / "output.md").read_text()
+    assert layout.replace_generated(page) == page, \
+        "docs/output.md is stale: run python -m fcm_petsc.layout --markdown docs/output.md"
+
+
+def test_plain_gives_builtin_values():
+    @dataclasses.dataclass
+    class Record:
+        a: np.ndarray
+        b: tuple
+
+    value = {"r": Record(np.arange(3.0).reshape(1, 3), (np.int64(2), b"text")),
+             1: np.float64(math.nan), "flag": np.bool_(True), "x": np.asarray(2.5)}
+    expected = {"r": {"a": [[0.0, 1.0, 2.0]], "b": [2, "text"]}, "1": math.nan, "flag": True,
+                "x": 2.5}
+    got = layout.plain(value)
+    assert json.dumps(got) == json.dumps(expected)   # same values and built-in types
+    assert type(got["r"]["b"][0]) is int and type(got["flag"]) is bool
+    assert layout.plain(value, strict_json=True)["1"] is None
+    assert layout.plain([math.inf, -math.inf], strict_json=True) == [None, None]

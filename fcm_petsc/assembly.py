@@ -33,7 +33,7 @@ from petsc4py import PETSc
 from .lattice import Lattice
 from .model import NDIR
 from .problem import SURFACE_CHAINS, SURFACE_PARTNER, Problem
-from .scene import SCHEMES
+from .numerics import SCHEMES
 
 
 class Discretisation:

@@ -40,6 +40,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 from .model import DIRECTIONS, NDIR, is_uniform_solution, source_jacobian
+from .numerics import SURFACES
 
 __all__ = [
     "HORIZONTAL",
@@ -58,7 +59,6 @@ SQRT3 = math.sqrt(3.0)
 HORIZONTAL = (0, 3)
 #: Oblique chains, the unknowns of the 4 × 4 ODE (in this order).
 OBLIQUE = (1, 2, 4, 5)
-SURFACES = ("traction", "inflow")
 
 _NX = DIRECTIONS[:, 0]
 _NZ = DIRECTIONS[:, 1]

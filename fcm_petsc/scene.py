@@ -22,13 +22,11 @@ import numpy as np
 
 from fcm_petsc import model as fcm_model
 from fcm_petsc.geometry import ROW_FACTOR, lattice_shape
+from fcm_petsc.numerics import SCHEMES, SURFACES
 
-#: Discretisations the solver knows; ``[numerics] scheme`` must be one of them.
-SCHEMES = ("second-order", "first-order", "positive")
 #: Terms of the source ``S(P)`` a scene may switch on, in canonical order.
 EFFECTS = ("splitting", "merging")
 LATERAL = ("open", "periodic")
-SURFACES = ("traction", "inflow")
 #: Peak memory of the solver per lattice node (measured), see `estimate_memory_bytes`.
 BYTES_PER_NODE = 16384
 

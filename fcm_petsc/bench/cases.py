@@ -17,8 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ..geometry import ROW_FACTOR, lattice_shape
-
-SCHEMES = ("second-order", "first-order", "positive")
+from ..numerics import SCHEMES
 
 #: Solver configurations: name -> PETSc options (the scene's ``[solver]`` table).  ``mg`` is
 #: the default (FGMRES + the lattice multigrid, Newton with Eisenstat-Walker).

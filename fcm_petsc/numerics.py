@@ -1,0 +1,14 @@
+"""What the numerics offer a scene: the discretisation schemes and the surface conditions.
+
+The scene module checks ``[numerics] scheme`` and ``[domain] surface`` against these; the
+scheme is implemented in :mod:`fcm_petsc.assembly`, the surface rows in
+:mod:`fcm_petsc.problem` and the exact solutions' top condition in :mod:`fcm_petsc.exact`.
+No PETSc here.
+"""
+from __future__ import annotations
+
+#: Discretisations of :class:`fcm_petsc.assembly.Discretisation`, the default first.
+SCHEMES = ("second-order", "first-order", "positive")
+#: Conditions at the surface z = 0, the default first: prescribed stress (``traction``) or
+#: prescribed incoming chains 4 and 5 (``inflow``).
+SURFACES = ("traction", "inflow")

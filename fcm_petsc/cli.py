@@ -6,15 +6,16 @@ The program's own flags are taken out of the argument list; everything else goes
 
 ``--initial-guess FILE`` starts Newton from an earlier output's densities.
 
-Exit status: 0 converged and physical; 2 bad scene or usage (nothing written); 3 converged
-but some density is negative beyond round-off (file kept, ``physical = false``); 4 not
-converged (no file); 5 output could not be written.
+Exit statuses: :data:`fcm_petsc.errors.EXIT_STATUSES` (``docs/exit-codes.md``); every error
+is one line on standard error.
 """
 from __future__ import annotations
 
 import argparse
 import sys
 from typing import Callable
+
+from .errors import EXIT_STATUSES, EXIT_UNPHYSICAL, FcmError, PetscError, SolveError
 
 USAGE = "fcm-run SCENE.toml [-o FILE] [--overwrite] [--initial-guess FILE] [PETSc options...]"
 OWN_WITH_VALUE = ("-o", "--output", "--initial-guess")
@@ -59,9 +60,11 @@ def split_arguments(argv: list[str], with_value: tuple[str, ...] = OWN_WITH_VALU
 
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="fcm-run", usage=USAGE,
+        prog="fcm-run", usage=USAGE, formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Solve a force chain model scene with PETSc and write HDF5 output. "
-                    "Unrecognised options go to PETSc's options database.")
+                    "Unrecognised options go to PETSc's options database.",
+        epilog="exit status:\n" + "\n".join(f"  {status}  {meaning}"
+                                            for status, meaning in EXIT_STATUSES.items()))
     p.add_argument("scene", help="scene file (TOML)")
     p.add_argument("-o", "--output", help="output HDF5 file (default: the scene's [output] file)")
     p.add_argument("--overwrite", action="store_true", help="replace existing output files")
@@ -85,35 +88,19 @@ def main(argv: list[str] | None = None) -> int:
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
 
-    from .initial import InitialGuessError
-    from .output import OutputError
-    from .runner import EXIT_NOT_CONVERGED, EXIT_UNPHYSICAL, run
-    from .scene import SceneError
-    from .solver import SolveError
+    from .runner import run
 
     comm = PETSc.COMM_WORLD
-    status = 0
     try:
         result = run(args.scene, args.output, overwrite=args.overwrite,
                      initial_guess=args.initial_guess, comm=comm)
-        warn_unused(result.stats.unused_options)
-        if result.status == EXIT_UNPHYSICAL:
-            _error(f"{result.diagnostics.message()}; kept {result.path} with physical = false")
-        status = result.status
-    except (SceneError, InitialGuessError) as exc:
-        _error(str(exc))
-        status = 2
-    except OutputError as exc:
-        _error(str(exc))
-        status = exc.status
-    except SolveError as exc:
-        warn_unused(exc.stats.unused_options)
-        _error(f"{args.scene}: {exc}; no output written")
-        status = EXIT_NOT_CONVERGED
-    except PETSc.Error as exc:
-        _error(f"{args.scene}: PETSc error {exc.ierr} (see PETSc's message above); "
-               "no output written")
-        status = EXIT_NOT_CONVERGED
+    except (FcmError, PETSc.Error) as exc:
+        error = exc if isinstance(exc, FcmError) else PetscError.from_petsc(exc)
+        if isinstance(error, SolveError):
+            warn_unused(error.stats.unused_options)
+        solving = isinstance(error, (SolveError, PetscError))
+        _error(f"{args.scene}: {error}; no output written" if solving else str(error))
+        return error.exit_status
     except Exception as exc:  # a bug on one rank must end the job, not hang it
         sys.stderr.write(f"fcm-run: internal error on rank {comm.getRank()}: "
                          f"{type(exc).__name__}: {exc}\n")
@@ -121,7 +108,10 @@ def main(argv: list[str] | None = None) -> int:
         if comm.getSize() > 1:
             comm.tompi4py().Abort(1)
         raise
-    return status
+    warn_unused(result.stats.unused_options)
+    if result.status == EXIT_UNPHYSICAL:
+        _error(f"{result.diagnostics.message()}; kept {result.path} with physical = false")
+    return result.status
 
 
 def warn_unused(names: list[str]) -> None:

@@ -15,12 +15,9 @@ import numpy as np
 from petsc4py import PETSc
 
 from . import geometry
+from .errors import InitialGuessError
 from .lattice import Lattice
 from .problem import Problem
-
-
-class InitialGuessError(RuntimeError):
-    """The initial-guess file is missing, incomplete or not an fcm-run output."""
 
 
 def from_file(path: str | Path, problem: Problem) -> Callable[[Lattice, PETSc.Vec], None]:

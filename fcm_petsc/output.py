@@ -21,17 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from . import model
+from .errors import OutputError, OutputExistsError
 
 SCHEMA_VERSION = 1
-
-
-class OutputError(RuntimeError):
-    """An output file could not be written (``status`` 5) or would replace an existing file
-    without leave (``status`` 2, a usage error)."""
-
-    def __init__(self, message: str, status: int = 5):
-        super().__init__(message)
-        self.status = status
 
 
 def sidecar_paths(path: Path) -> dict[str, Path]:
@@ -51,7 +43,7 @@ def check_writable(path: Path, overwrite: bool) -> None:
     if not overwrite:
         for p in [path, *sidecar_paths(path).values()]:
             if p.exists():
-                raise OutputError(f"{p} exists; pass --overwrite to replace it", status=2)
+                raise OutputExistsError(f"{p} exists; pass --overwrite to replace it")
 
 
 def _h5py():

@@ -19,15 +19,13 @@ from petsc4py import PETSc
 
 from . import __version__, model
 from .diagnostics import Diagnostics, check
+from .errors import EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, SceneError
 from .initial import from_file
 from .lattice import Lattice
-from .output import SCHEMA_VERSION, OutputError, check_writable, write
+from .output import SCHEMA_VERSION, check_writable, write
 from .problem import Problem
-from .scene import Scene, SceneError, estimate_memory_bytes, load_scene
+from .scene import Scene, estimate_memory_bytes, load_scene
 from .solver import SolveStats, solve
-
-#: Exit statuses of ``fcm-run``.
-EXIT_OK, EXIT_USAGE, EXIT_UNPHYSICAL, EXIT_NOT_CONVERGED, EXIT_OUTPUT = 0, 2, 3, 4, 5
 
 
 @dataclass
@@ -60,7 +58,8 @@ def output_path(scene: Scene, output: str | os.PathLike | None) -> Path:
 
 
 def check_memory(scene: Scene, comm: PETSc.Comm) -> None:
-    """Refuse a scene whose estimated memory exceeds what this job's nodes have available."""
+    """Refuse (:class:`~fcm_petsc.errors.ResourceError`) a scene whose estimated memory exceeds
+    what this job's nodes have available."""
     mpi = comm.tompi4py()
     need_per_rank = estimate_memory_bytes(scene) / mpi.size
     node = mpi.Split_type(MPI.COMM_TYPE_SHARED)
@@ -69,7 +68,7 @@ def check_memory(scene: Scene, comm: PETSc.Comm) -> None:
     available = _available_memory()
     if available and need_per_rank * ranks_here > available:
         nz, nx = scene.domain.shape
-        raise SceneError(
+        raise ResourceError(
             f"{scene.source}: [domain] {nz} x {nx} nodes ({6 * nz * nx:,} unknowns) need about "
             f"{need_per_rank * ranks_here / 2**30:.1f} GiB per node with {mpi.size} ranks, but "
             f"only {available / 2**30:.1f} GiB are available: use more nodes or a coarser spacing")
@@ -84,11 +83,12 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     ``initial_guess`` names an earlier output whose densities start Newton (same lattice,
     or interpolated from another one); it is recorded in the output.
 
-    Raises :class:`~fcm_petsc.scene.SceneError` (bad scene, before anything is allocated),
-    :class:`~fcm_petsc.output.OutputError` (the file cannot or may not be written: checked
-    before the solve), :class:`~fcm_petsc.solver.SolveError` (no convergence; nothing is
-    written).  An unphysical result is written with ``physical = false``: see
-    ``RunResult.status``.
+    Raises an :class:`~fcm_petsc.errors.FcmError`: ``SceneError`` (bad scene, before
+    anything is allocated), ``OutputError`` (the file cannot
+    or may not be written: checked before the solve), ``ResourceError`` (not enough memory),
+    ``InitialGuessError``, ``SolveError`` (no convergence; nothing is written); PETSc's own
+    errors propagate as ``petsc4py.PETSc.Error``.  An unphysical result is written with
+    ``physical = false``: see ``RunResult.status``.
     """
     comm = comm or PETSc.COMM_WORLD
     if not isinstance(scene, Scene):

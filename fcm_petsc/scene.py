@@ -21,6 +21,7 @@ from typing import Any, Callable
 import numpy as np
 
 from fcm_petsc import model as fcm_model
+from fcm_petsc.errors import SceneError, one_line
 from fcm_petsc.geometry import ROW_FACTOR, lattice_shape
 from fcm_petsc.numerics import SCHEMES, SURFACES
 
@@ -37,13 +38,6 @@ _TABLES = ("domain", "model", "loads", "numerics", "solver", "output")
 _OPTION_NAME = re.compile(r"[A-Za-z0-9_]+")
 _REQUIRED = object()
 _MAX_SHOWN = 60  # characters of a value quoted in an error message
-
-
-class SceneError(Exception):
-    """Bad scene input; the message is one line: source, table, key, value and the problem."""
-
-    def __init__(self, message: str):
-        super().__init__(_one_line(message))
 
 
 @dataclass(frozen=True)
@@ -514,19 +508,10 @@ def _toml(value: Any) -> str:
         return "[" + ", ".join(map(_toml, value)) + "]"
     if isinstance(value, dict):
         return "{" + ", ".join(f"{_key(k)} = {_toml(v)}" for k, v in value.items()) + "}"
-    return _one_line(repr(value))
+    return one_line(repr(value))
 
 
 def _show(value: Any) -> str:
     """``value`` for an error message, cut to `_MAX_SHOWN` characters."""
     text = _toml(value)
     return text if len(text) <= _MAX_SHOWN else text[:_MAX_SHOWN - 3] + "..."
-
-
-_LINE_BREAKS = {ord(c): f"\\x{ord(c):02x}" if ord(c) < 0x100 else f"\\u{ord(c):04x}"
-                for c in "\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029"}
-
-
-def _one_line(text: str) -> str:
-    """``text`` with every line-break character escaped."""
-    return text.translate(_LINE_BREAKS)

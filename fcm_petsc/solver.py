@@ -19,6 +19,7 @@ from petsc4py import PETSc
 from .assembly import Discretisation
 from .lattice import Lattice
 from .multigrid import LatticeMultigrid, coarse_lattice, interpolation
+from .errors import SolveError
 from .options import fcm_option, options_in_force, solver_options, unused_options
 from .problem import Problem
 
@@ -93,14 +94,6 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
     last.copy(X)
     stats.load_reached = done
     return False
-
-
-class SolveError(RuntimeError):
-    """The nonlinear or linear solver failed; carries PETSc's reasons and the counts."""
-
-    def __init__(self, message: str, stats: "SolveStats"):
-        super().__init__(message)
-        self.stats = stats
 
 
 @dataclass

@@ -21,9 +21,6 @@ ROOT = Path(__file__).resolve().parents[1]
 #: Written into every output folder a campaign script creates; a non-empty folder without it is
 #: not ours, and is left alone unless the user passes --force.
 MARKER = ".fcm-campaign"
-#: fcm-run's exit statuses (fcm_petsc.cli).
-EXIT_MEANING = {0: "ok", 2: "bad scene or usage", 3: "converged, NEGATIVE densities (file kept)",
-                4: "not converged (no file)", 5: "output error"}
 #: Open MPI refuses to run as root without these; oversubscription lets 2 ranks share busy cores.
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
            "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMP_NUM_THREADS": "1",
@@ -45,6 +42,12 @@ def use_project_python() -> None:
         os.execv(str(candidate), [str(candidate), *sys.argv])
     sys.exit(f"{Path(sys.argv[0]).name}: needs h5py, matplotlib and the project "
              f"(run `make setup`, or set FCM_PYTHON to the project's python)")
+
+
+def exit_meaning(status: int) -> str:
+    """What fcm-run's exit ``status`` means (``fcm_petsc.errors.EXIT_STATUSES``)."""
+    from fcm_petsc.errors import EXIT_STATUSES   # here: the project may not be importable yet
+    return EXIT_STATUSES.get(status, "?")
 
 
 def format_seconds(seconds: float) -> str:

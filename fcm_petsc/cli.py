@@ -4,7 +4,8 @@ The program's own flags are taken out of the argument list; everything else goes
 ``petsc4py.init`` (this is the only place PETSc is initialised), so ``-snes_monitor``,
 ``-ksp_type``, ``-pc_type``, ``-log_view`` and every other PETSc option work.
 
-``--initial-guess FILE`` starts Newton from an earlier output's densities.
+``--initial-guess FILE`` starts Newton from an earlier output's densities.  ``-help`` (a
+PETSc option) lists PETSc's options and fcm-petsc's own (:mod:`fcm_petsc.options`).
 
 Exit statuses: :data:`fcm_petsc.errors.EXIT_STATUSES` (``docs/exit-codes.md``); every error
 is one line on standard error.
@@ -63,7 +64,9 @@ def parser() -> argparse.ArgumentParser:
         prog="fcm-run", usage=USAGE, formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Solve a force chain model scene with PETSc and write HDF5 output. "
                     "Unrecognised options go to PETSc's options database.",
-        epilog="exit status:\n" + "\n".join(f"  {status}  {meaning}"
+        epilog="PETSc options and fcm-petsc's own -fcm_ options (types, ranges, defaults):\n"
+               "  fcm-run SCENE.toml -help    (and docs/options.md)\n\n"
+               "exit status:\n" + "\n".join(f"  {status}  {meaning}"
                                             for status, meaning in EXIT_STATUSES.items()))
     p.add_argument("scene", help="scene file (TOML)")
     p.add_argument("-o", "--output", help="output HDF5 file (default: the scene's [output] file)")
@@ -88,9 +91,12 @@ def main(argv: list[str] | None = None) -> int:
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
 
+    from .options import print_help
     from .runner import run
 
     comm = PETSc.COMM_WORLD
+    if PETSc.Options().hasName("help"):
+        print_help(comm)
     try:
         result = run(args.scene, args.output, overwrite=args.overwrite,
                      initial_guess=args.initial_guess, comm=comm)

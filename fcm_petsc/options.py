@@ -1,16 +1,29 @@
-"""PETSc options: defaults in code, the scene's ``[solver]`` table above them, the command
-line above both.
+"""Solver options: PETSc's, with defaults in code, and fcm-petsc's own ``-fcm_`` options.
 
-Solver choices are PETSc options (no prefix: ``-snes_rtol``, ``-ksp_type``, ``-pc_type``),
-plus the lattice multigrid's own, prefixed ``fcm_`` (see :data:`FCM_OPTIONS`).
+Solver choices are PETSc options (no prefix: ``-snes_rtol``, ``-ksp_type``, ``-pc_type``).
+Each comes from, in increasing precedence, the defaults here (:data:`COMMON_DEFAULTS` and
+:data:`NONLINEAR_DEFAULTS` or :data:`LINEAR_DEFAULTS`), the scene's ``[solver]`` table and the
+command line.  The grid-sequencing (coarse) solves read theirs with the prefix
+:data:`COARSE_PREFIX` (``-fcm_coarse_snes_max_it``, ``-fcm_coarse_ksp_rtol``), each defaulting
+to the fine solve's value.
+
+fcm-petsc's own options, prefixed ``fcm_``, are typed and range-checked: :data:`FCM_OPTIONS` is
+their table, :func:`fcm_option` reads one (raising :class:`~fcm_petsc.errors.OptionError` for a
+bad value), ``fcm-run SCENE.toml -help`` lists them, and ``python -m fcm_petsc.options
+--markdown`` writes ``docs/options.md``.  The table and the defaults need no PETSc; the
+functions that touch the options database import it when called.
 """
 from __future__ import annotations
 
 import ctypes
+import math
+import re
+import sys
 from contextlib import contextmanager
+from dataclasses import dataclass
 from typing import Iterator
 
-from petsc4py import PETSc
+from .errors import OptionError
 
 #: Defaults for every scene.  Linear ones (no merging, or linearised) replace the Newton
 #: iteration by one linear solve (``snes_type ksponly``) to a tight tolerance.
@@ -33,22 +46,117 @@ NONLINEAR_DEFAULTS = {"snes_type": "newtonls", "snes_linesearch_type": "l2",
                       "ksp_rtol": "1e-8"}
 LINEAR_DEFAULTS = {"snes_type": "ksponly", "ksp_rtol": "1e-12", "ksp_atol": "1e-13"}
 
-#: The lattice multigrid's options: name -> (default, meaning).
-FCM_OPTIONS = {
-    "fcm_mg_max_levels": (20, "most multigrid levels (1: no coarsening)"),
-    "fcm_mg_coarse_nodes": (2000, "stop coarsening once a level has at most this many nodes"),
-    "fcm_mg_rediscretize_spacing": (0.5, "rediscretise coarse levels up to this spacing, "
-                                         "Galerkin R A P beyond"),
-    "fcm_mg_galerkin_cycles": (2, "coarse-level visits per visit of a level above a Galerkin "
-                                  "level when the fine spacing is at most the rediscretise "
-                                  "spacing (2: W-cycle there, 1: V-cycle)"),
-    "fcm_grid_sequence": (1, "solve on lattices 2^N h, ..., 2h first, each starting the next"),
-    "fcm_continuation_first_step": (0.1, "first load fraction tried when Newton fails at "
-                                         "the full load"),
-    "fcm_continuation_min_step": (1e-4, "give up when the load increment falls below this"),
-    "fcm_continuation_steps": (60, "most Newton solves in a load continuation"),
-    "fcm_continuation_newton_steps": (20, "most Newton steps of one continuation solve"),
-}
+#: Prefix of the options of the grid-sequencing solves' SNES, KSP and PC.
+COARSE_PREFIX = "fcm_coarse_"
+
+
+@dataclass(frozen=True)
+class FcmOption:
+    """One of fcm-petsc's own options: ``-name value`` of type ``kind`` (int or float).
+
+    A value must be one of ``choices`` when given, else at least ``minimum`` (more than it when
+    ``open_minimum``) and at most ``maximum``, where these are given.
+    """
+    name: str
+    kind: type
+    default: int | float
+    help: str
+    minimum: int | float | None = None
+    maximum: int | float | None = None
+    open_minimum: bool = False
+    choices: tuple[int, ...] = ()
+
+    @property
+    def allowed(self) -> str:
+        """What a value may be, e.g. ``an integer >= 0`` or ``a number in (0, 1]``."""
+        if self.choices:
+            return ", ".join(map(str, self.choices[:-1])) + f" or {self.choices[-1]}"
+        what = "an integer" if self.kind is int else "a number"
+        lo, hi = self.minimum, self.maximum
+        if lo is not None and hi is not None:
+            return f"{what} in {'(' if self.open_minimum else '['}{lo:g}, {hi:g}]"
+        if lo is not None:
+            return f"{what} {'>' if self.open_minimum else '>='} {lo:g}"
+        return what if hi is None else f"{what} <= {hi:g}"
+
+    def parse(self, text: str) -> int | float:
+        """``text`` as a value of this option; ValueError ``must be ...`` if it is not one."""
+        text = text.strip()
+        try:
+            if self.kind is int:
+                if not _INTEGER.fullmatch(text):
+                    raise ValueError
+                value: int | float = int(text)
+            else:
+                value = float(text)
+                if not math.isfinite(value) or "_" in text:
+                    raise ValueError
+        except ValueError:
+            raise ValueError(f"must be {self.allowed}") from None
+        if self.choices:
+            ok = value in self.choices
+        else:
+            ok = ((self.minimum is None or value > self.minimum
+                   or (value == self.minimum and not self.open_minimum))
+                  and (self.maximum is None or value <= self.maximum))
+        if not ok:
+            raise ValueError(f"must be {self.allowed}")
+        return value
+
+
+_INTEGER = re.compile(r"[+-]?[0-9]+")
+
+#: fcm-petsc's own options, by name.  They apply to the grid-sequencing solves too.
+FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
+    FcmOption("fcm_mg_max_levels", int, 20, "most multigrid levels (1: no coarsening)",
+              minimum=1),
+    FcmOption("fcm_mg_coarse_nodes", int, 2000,
+              "stop coarsening once a level has at most this many nodes", minimum=1),
+    FcmOption("fcm_mg_rediscretize_spacing", float, 0.5,
+              "rediscretise coarse levels up to this spacing (in λ), Galerkin R A P beyond "
+              "(0: Galerkin on every coarse level)", minimum=0.0),
+    FcmOption("fcm_mg_galerkin_cycles", int, 2,
+              "coarse-level visits per visit of a level above a Galerkin level when the fine "
+              "spacing is at most the rediscretise spacing (2: W-cycle there, 1: V-cycle)",
+              choices=(1, 2)),
+    FcmOption("fcm_grid_sequence", int, 1,
+              "grid sequencing: solve on the lattices of spacing 2^N h, ..., 2h first, each "
+              "starting the next (0: off)", minimum=0),
+    FcmOption("fcm_continuation_first_step", float, 0.1,
+              "first load fraction tried when Newton fails at the full load",
+              minimum=0.0, maximum=1.0, open_minimum=True),
+    FcmOption("fcm_continuation_min_step", float, 1e-4,
+              "give up the load continuation when its increment falls below this",
+              minimum=0.0, maximum=1.0, open_minimum=True),
+    FcmOption("fcm_continuation_steps", int, 60,
+              "most Newton solves in a load continuation (0: no continuation)", minimum=0),
+    FcmOption("fcm_continuation_newton_steps", int, 20,
+              "most Newton steps of one load-continuation solve", minimum=1),
+)}
+
+
+def fcm_option(name: str) -> int | float:
+    """Value of one of :data:`FCM_OPTIONS` (from the database, else its default).
+
+    Raises :class:`~fcm_petsc.errors.OptionError` for a value of the wrong type or range.
+    """
+    option = FCM_OPTIONS[name]
+    db = _database()
+    if not db.hasName(name):
+        return option.default
+    text = db.getString(name, "")
+    try:
+        return option.parse(text)
+    except ValueError as exc:
+        shown = text.strip() or "(no value)"
+        raise OptionError(f"option -{name} {shown}: {exc}") from None
+
+
+def check_fcm_options() -> None:
+    """Read every option of :data:`FCM_OPTIONS` in the database: a bad value raises
+    :class:`~fcm_petsc.errors.OptionError` now, before anything is allocated."""
+    for name in FCM_OPTIONS:
+        fcm_option(name)
 
 
 @contextmanager
@@ -59,7 +167,7 @@ def solver_options(scene_options: dict[str, str], linear: bool) -> Iterator[set[
     The command line, already in the database, wins over both; nothing leaks into a later
     run in the same process.
     """
-    db = PETSc.Options()
+    db = _database()
     inserted: dict[str, str] = {}
     defaults = dict(COMMON_DEFAULTS, **(LINEAR_DEFAULTS if linear else NONLINEAR_DEFAULTS))
     for source in (scene_options, defaults):
@@ -74,18 +182,32 @@ def solver_options(scene_options: dict[str, str], linear: bool) -> Iterator[set[
             db.delValue(name)
 
 
-def fcm_option(name: str) -> float:
-    """Value of one of :data:`FCM_OPTIONS` (from the database, else its default)."""
-    default = FCM_OPTIONS[name][0]
-    db = PETSc.Options()
-    if isinstance(default, int):
-        return db.getInt(name, default)
-    return db.getReal(name, default)
+@contextmanager
+def coarse_options() -> Iterator[None]:
+    """Give every solver option ``X`` in the database the default ``fcm_coarse_X`` (where not
+    set) for the grid-sequencing solves; remove these after.
+
+    fcm-petsc's own options are left out: they apply to every solve unprefixed.  Inside a
+    coarse solve this inserts nothing, so the nested ones share the outermost defaults.
+    """
+    db = _database()
+    present = db.getAll()       # (reading them all does not mark them used)
+    inserted = []
+    for name, value in present.items():
+        coarse = COARSE_PREFIX + name
+        if not name.startswith("fcm_") and coarse not in present:
+            db.setValue(coarse, value)
+            inserted.append(coarse)
+    try:
+        yield
+    finally:
+        for name in inserted:
+            db.delValue(name)
 
 
 def options_in_force() -> dict[str, str]:
     """Every option in the database now."""
-    return {k: str(v) for k, v in PETSc.Options().getAll().items()}
+    return {k: str(v) for k, v in _database().getAll().items()}
 
 
 def unused_options() -> list[str] | None:
@@ -98,11 +220,102 @@ def unused_options() -> list[str] | None:
     if used is None:
         return None
     flags = {}
-    for name in PETSc.Options().getAll():
+    for name in _database().getAll():
         flag = ctypes.c_int(0)
         used(None, name.encode(), ctypes.byref(flag))
         flags[name] = bool(flag.value)
     return sorted(name for name, was_used in flags.items() if not was_used)
+
+
+def help_lines() -> list[str]:
+    """The ``-help`` listing of :data:`FCM_OPTIONS`, in PETSc's layout (value now : default)."""
+    db = _database()
+    lines = ["-" * 40, "fcm-petsc options:"]
+    for o in FCM_OPTIONS.values():
+        now = db.getString(o.name, "") if db.hasName(o.name) else _show(o.default)
+        lines.append(f"  -{o.name} <now {now} : default {_show(o.default)}>: {o.help} "
+                     f"({o.allowed})")
+    lines.append(f"  -{COARSE_PREFIX}<option>: a SNES, KSP or PC option of the grid-sequencing "
+                 "solves (e.g. -fcm_coarse_snes_max_it); default: the fine solve's")
+    return lines
+
+
+def print_help(comm=None) -> None:
+    """Print :func:`help_lines` on rank 0 of ``comm`` (default: PETSc's world)."""
+    from petsc4py import PETSc
+    for line in help_lines():
+        PETSc.Sys.Print(line, comm=comm or PETSc.COMM_WORLD)
+
+
+def markdown() -> str:
+    """``docs/options.md``: precedence, the fcm_ options, the coarse prefix, PETSc defaults."""
+    def table(header: tuple[str, ...], rows: list[tuple[str, ...]]) -> list[str]:
+        return ["| " + " | ".join(header) + " |", "|" + "---|" * len(header),
+                *("| " + " | ".join(row) + " |" for row in rows), ""]
+
+    def defaults(d: dict[str, str]) -> list[str]:
+        return table(("option", "value"), [(f"`-{k}`", f"`{v}`") for k, v in d.items()])
+
+    own = [(f"`-{o.name}`", o.kind.__name__, f"`{_show(o.default)}`", o.allowed, o.help)
+           for o in FCM_OPTIONS.values()]
+    return "\n".join([
+        "# Solver options",
+        "",
+        "<!-- Generated by `python -m fcm_petsc.options --markdown` from fcm_petsc/options.py;",
+        "     tests/test_options.py checks that this page matches. -->",
+        "",
+        "Every solver setting is an option of PETSc's options database: PETSc's own (SNES, KSP,",
+        "PC, without a prefix: `-snes_rtol`, `-ksp_type`, `-pc_type`) and fcm-petsc's, whose",
+        "names start with `fcm_`. Each takes its value from, in increasing precedence:",
+        "",
+        "1. the defaults in code (the tables below);",
+        "2. the scene's `[solver]` table (option names without the dash; nested tables are",
+        "   joined with `_`);",
+        "3. the command line of `fcm-run` (or of any program that initialises petsc4py).",
+        "",
+        "`fcm-run SCENE.toml -help` lists PETSc's options as the solve uses them and, under the",
+        "heading \"fcm-petsc options\", the table below with the values given on the command",
+        "line. A value of an `fcm_` option of the wrong type or out of range is refused with one",
+        "line naming the option, the value and what is allowed (exit status 2): from the scene",
+        "when it is loaded, from the command line before the solve starts.",
+        "",
+        "## fcm-petsc options",
+        "",
+        *table(("option", "type", "default", "allowed", "meaning"), own),
+        "They apply to every solve of a run, the grid-sequencing ones included.",
+        "",
+        "## The grid-sequencing solves: prefix `fcm_coarse_`",
+        "",
+        "With grid sequencing (`-fcm_grid_sequence N`, N > 0) the scene is first solved on the",
+        "lattices of spacing 2^N h, ..., 2h, each solution starting the next. The SNES, KSP and",
+        f"PC of these coarse solves read their options with the prefix `{COARSE_PREFIX}`:",
+        "`-fcm_coarse_snes_max_it 5`, `-fcm_coarse_ksp_rtol 1e-4`, `-fcm_coarse_pc_type lu`,",
+        "`-fcm_coarse_mg_levels_ksp_max_it 2`. Each defaults to the fine solve's value of the",
+        "unprefixed option (default, scene or command line, as above), so without them every",
+        "level is solved alike; a scene's `[solver]` table may set them too.",
+        "",
+        "## PETSc options set by default",
+        "",
+        "Every scene:",
+        "",
+        *defaults(COMMON_DEFAULTS),
+        "Nonlinear scenes (merging on, not linearised): Newton with Eisenstat-Walker inexact",
+        "linear solves:",
+        "",
+        *defaults(NONLINEAR_DEFAULTS),
+        "Linear scenes (no merging, or linearised): one linear solve:",
+        "",
+        *defaults(LINEAR_DEFAULTS),
+    ])
+
+
+def _show(value: int | float) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def _database():
+    from petsc4py import PETSc
+    return PETSc.Options()
 
 
 def _petsc_options_used():
@@ -115,3 +328,9 @@ def _petsc_options_used():
     func.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.POINTER(ctypes.c_int)]
     func.restype = ctypes.c_int
     return func
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["--markdown"]:
+        sys.exit("usage: python -m fcm_petsc.options --markdown")
+    sys.stdout.write(markdown())

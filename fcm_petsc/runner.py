@@ -22,6 +22,7 @@ from .diagnostics import Diagnostics, check
 from .errors import EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, SceneError
 from .initial import from_file
 from .lattice import Lattice
+from .options import check_fcm_options
 from .output import SCHEMA_VERSION, check_writable, write
 from .problem import Problem
 from .scene import Scene, estimate_memory_bytes, load_scene
@@ -83,8 +84,8 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     ``initial_guess`` names an earlier output whose densities start Newton (same lattice,
     or interpolated from another one); it is recorded in the output.
 
-    Raises an :class:`~fcm_petsc.errors.FcmError`: ``SceneError`` (bad scene, before
-    anything is allocated), ``OutputError`` (the file cannot
+    Raises an :class:`~fcm_petsc.errors.FcmError`: ``SceneError`` or ``OptionError`` (bad
+    scene or ``-fcm_`` option, before anything is allocated), ``OutputError`` (the file cannot
     or may not be written: checked before the solve), ``ResourceError`` (not enough memory),
     ``InitialGuessError``, ``SolveError`` (no convergence; nothing is written); PETSc's own
     errors propagate as ``petsc4py.PETSc.Error``.  An unphysical result is written with
@@ -93,6 +94,7 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     comm = comm or PETSc.COMM_WORLD
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
+    check_fcm_options()
     path = output_path(scene, output)
     check_writable(path, overwrite)
     check_memory(scene, comm)

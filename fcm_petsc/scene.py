@@ -24,6 +24,7 @@ from fcm_petsc import model as fcm_model
 from fcm_petsc.errors import SceneError, one_line
 from fcm_petsc.geometry import ROW_FACTOR, lattice_shape
 from fcm_petsc.numerics import SCHEMES, SURFACES
+from fcm_petsc.options import FCM_OPTIONS
 
 #: Terms of the source ``S(P)`` a scene may switch on, in canonical order.
 EFFECTS = ("splitting", "merging")
@@ -382,7 +383,9 @@ def _read_load(t: _Table, domain: Domain) -> Load:
 
 
 def _read_solver(source: str, table: Any) -> dict[str, str]:
-    """``[solver]`` as PETSc options; nested tables are joined with ``_`` (Firedrake style)."""
+    """``[solver]`` as PETSc options; nested tables are joined with ``_`` (Firedrake style).
+
+    Values of fcm-petsc's own options (`fcm_petsc.options.FCM_OPTIONS`) are checked here."""
     if not isinstance(table, dict):
         raise SceneError(f"{source}: [solver]: must be a table, got {_kind(table)}")
     options: dict[str, str] = {}
@@ -404,6 +407,11 @@ def _flatten_options(source: str, table: dict, prefix: str, options: dict[str, s
         if name in options:
             raise SceneError(f"{where}: option given twice (nested tables are joined with _)")
         options[name] = _option_string(value, f"{where} = {_show(value)}")
+        if name in FCM_OPTIONS:
+            try:
+                FCM_OPTIONS[name].parse(options[name])
+            except ValueError as e:
+                raise SceneError(f"{where} = {_show(value)}: {e}") from None
 
 
 def _option_string(value: Any, where: str) -> str:

@@ -20,7 +20,8 @@ from .assembly import Discretisation
 from .lattice import Lattice
 from .multigrid import LatticeMultigrid, coarse_lattice, interpolation
 from .errors import SolveError
-from .options import fcm_option, options_in_force, solver_options, unused_options
+from .options import (COARSE_PREFIX, coarse_options, fcm_option, options_in_force,
+                      solver_options, unused_options)
 from .problem import Problem
 
 SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
@@ -28,36 +29,33 @@ KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isu
 
 
 def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, str], log,
-                   scheme: str, coarser: list["SolveStats"]):
+                   scheme: str, coarser: list["SolveStats"], levels: int | None):
     """Grid sequencing: solve on the lattice of spacing 2h first and interpolate.
 
     The statistics of the coarse solves (also a failed one) are appended to ``coarser``,
     coarsest first.
 
-    ``-fcm_grid_sequence N`` (default 1) nests this N times; 0 switches it off.  Newton on the fine lattice then
-    starts close to its solution, which on deep domains saves most of the damped steps from
-    the background.  A coarse solve that fails is reported and skipped.
+    ``levels`` (default ``-fcm_grid_sequence``, 1) nests this that many times; 0 switches it
+    off.  Newton on the fine lattice then starts close to its solution, which on deep domains
+    saves most of the damped steps from the background.  The coarse solves read their
+    SNES/KSP/PC options with the prefix ``fcm_coarse_`` (defaults: the fine solve's).  A coarse
+    solve that fails is reported and skipped.
     """
-    levels = int(fcm_option("fcm_grid_sequence"))
+    if levels is None:
+        levels = int(fcm_option("fcm_grid_sequence"))
     coarse = coarse_lattice(lattice) if levels > 0 else None
     if coarse is None:
         return None
     log(f"grid sequencing: solving on the {coarse.nz} x {coarse.nx} lattice "
         f"(spacing {coarse.h:g}) first")
-    db = PETSc.Options()
-    before = db.getString("fcm_grid_sequence") if db.hasName("fcm_grid_sequence") else None
-    db.setValue("fcm_grid_sequence", str(levels - 1))
     try:
-        coarse_solution = solve(problem, coarse, scene_options, log=log, scheme=scheme)
+        with coarse_options():
+            coarse_solution = solve(problem, coarse, scene_options, log=log, scheme=scheme,
+                                    grid_sequence=levels - 1, options_prefix=COARSE_PREFIX)
     except SolveError as exc:
         coarser += exc.stats.levels
         log(f"grid sequencing: the coarse solve failed ({exc}); starting from the background")
         return None
-    finally:       # as it was: a value left behind would override later scenes' options
-        if before is None:
-            db.delValue("fcm_grid_sequence")
-        else:
-            db.setValue("fcm_grid_sequence", before)
     coarser += coarse_solution.stats.levels
     guess = coarse_solution.U
     P = interpolation(coarse, lattice)
@@ -149,17 +147,21 @@ class Solution:
 def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
           initial: Callable[[Lattice, PETSc.Vec], None] | None = None,
           log: Callable[[str], None] = lambda line: None,
-          scheme: str = "second-order") -> Solution:
+          scheme: str = "second-order", *, grid_sequence: int | None = None,
+          options_prefix: str = "") -> Solution:
     """Solve ``problem`` on ``lattice``; raise :class:`SolveError` if it does not converge.
 
     ``initial(lattice, U)`` may fill the initial guess; the default is the inflow state
-    (the background, or zero when linearised).
+    (the background, or zero when linearised), reached through ``grid_sequence`` levels of
+    grid sequencing (default ``-fcm_grid_sequence``).  The SNES, KSP and PC read their options
+    with ``options_prefix``.
     """
     with solver_options(scene_options, problem.linear) as defaults:
         coarser: list[SolveStats] = []
         if initial is None and not problem.linear:
-            initial = _grid_sequence(problem, lattice, scene_options, log, scheme, coarser)
-        solution = _solve(problem, lattice, initial, log, scheme)
+            initial = _grid_sequence(problem, lattice, scene_options, log, scheme, coarser,
+                                     grid_sequence)
+        solution = _solve(problem, lattice, initial, log, scheme, options_prefix)
         solution.stats.coarser = coarser
         free_dropped_objects(lattice.da.getComm())
         unused = unused_options()
@@ -194,7 +196,8 @@ def free_dropped_objects(comm: PETSc.Comm) -> None:
         cleanup(PETSc.COMM_SELF)        # ghosted (local) vectors live on COMM_SELF
 
 
-def _solve(problem: Problem, lattice: Lattice, initial, log, scheme: str) -> Solution:
+def _solve(problem: Problem, lattice: Lattice, initial, log, scheme: str,
+           options_prefix: str = "") -> Solution:
     t0 = time.perf_counter()
     stats = SolveStats(linear_problem=problem.linear, unknowns=lattice.unknowns)
     disc = Discretisation(lattice, problem, scheme)
@@ -208,6 +211,7 @@ def _solve(problem: Problem, lattice: Lattice, initial, log, scheme: str) -> Sol
         f.setArray(disc.residual(lattice.to_local(x, X_local)).ravel())
 
     snes = PETSc.SNES().create(comm=comm)
+    snes.setOptionsPrefix(options_prefix)
     snes.setFunction(function, F)
     snes.setFromOptions()
     ksp = snes.getKSP()

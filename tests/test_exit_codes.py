@@ -12,6 +12,8 @@ SMALL = scene_text(width=10.0, depth=5.0)
 #: at spacing 0.5 solves in well under a second.
 SCENARIOS = [
     (0, SMALL, [], []),
+    (2, SMALL, ["-fcm_grid_sequence", "-1"], ["-fcm_grid_sequence -1", "integer >= 0"]),
+    (2, SMALL, ["-fcm_mg_max_levels", "two"], ["-fcm_mg_max_levels two", "integer >= 1"]),
     (2, scene_text(spacing=-1.0), [], ["spacing = -1.0", "must be > 0"]),
     (2, scene_text(width=2000.0, depth=1000.0, spacing=0.0005), [], ["GiB", "available"]),
     (2, SMALL, ["@exists"], ["exists", "--overwrite"]),
@@ -31,7 +33,7 @@ def test_every_status_in_the_table_has_a_scenario():
 
 def test_every_error_class_has_a_status_in_the_table():
     classes = errors.error_classes()
-    assert {c.__name__ for c in classes} >= {"SceneError", "InitialGuessError",
+    assert {c.__name__ for c in classes} >= {"SceneError", "OptionError", "InitialGuessError",
                                               "ResourceError", "SolveError", "OutputError",
                                               "OutputExistsError", "PetscError"}
     for cls in classes:

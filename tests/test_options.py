@@ -1,0 +1,193 @@
+"""fcm-petsc's own options (typed, range-checked, listed by -help), the fcm_coarse_ prefix of
+the grid-sequencing solves, and the generated options page."""
+from pathlib import Path
+
+import pytest
+from petsc4py import PETSc
+
+from conftest import ROOT, fcm_run
+from fcm_petsc import options
+from fcm_petsc.errors import OptionError, SolveError
+from fcm_petsc.lattice import Lattice
+from fcm_petsc.options import FCM_OPTIONS, fcm_option
+from fcm_petsc.problem import Problem
+from fcm_petsc.scene import SceneError, parse_scene, scene_from_dict
+from fcm_petsc.solver import solve
+
+
+@pytest.mark.parametrize("name, text, allowed", [
+    ("fcm_mg_galerkin_cycles", "3", "1 or 2"),
+    ("fcm_mg_galerkin_cycles", "2.0", "1 or 2"),
+    ("fcm_grid_sequence", "-1", "an integer >= 0"),
+    ("fcm_grid_sequence", "1.5", "an integer >= 0"),
+    ("fcm_grid_sequence", "", "an integer >= 0"),
+    ("fcm_mg_max_levels", "0", "an integer >= 1"),
+    ("fcm_mg_rediscretize_spacing", "-0.5", "a number >= 0"),
+    ("fcm_mg_rediscretize_spacing", "nan", "a number >= 0"),
+    ("fcm_mg_rediscretize_spacing", "wide", "a number >= 0"),
+    ("fcm_continuation_first_step", "0", "a number in (0, 1]"),
+    ("fcm_continuation_first_step", "1.5", "a number in (0, 1]"),
+    ("fcm_continuation_min_step", "inf", "a number in (0, 1]"),
+])
+def test_bad_values_are_refused_naming_what_is_allowed(name, text, allowed):
+    with pytest.raises(ValueError, match=rf"^must be {allowed.replace('(', r'[(]')}$"):
+        FCM_OPTIONS[name].parse(text)
+
+
+@pytest.mark.parametrize("name, text, value", [
+    ("fcm_mg_galerkin_cycles", "1", 1), ("fcm_grid_sequence", "0", 0),
+    ("fcm_grid_sequence", " +3 ", 3), ("fcm_continuation_first_step", "1", 1.0),
+    ("fcm_mg_rediscretize_spacing", "0", 0.0), ("fcm_continuation_min_step", "1e-6", 1e-6),
+])
+def test_good_values_are_read_with_their_type(name, text, value):
+    got = FCM_OPTIONS[name].parse(text)
+    assert got == value and type(got) is FCM_OPTIONS[name].kind
+
+
+def test_every_default_is_allowed_by_its_own_range():
+    for o in FCM_OPTIONS.values():
+        assert type(o.default) is o.kind and o.parse(str(o.default)) == o.default, o.name
+
+
+def test_reading_an_option_checks_it_and_names_option_value_and_range():
+    db = PETSc.Options()
+    assert fcm_option("fcm_grid_sequence") == 1          # the table's default
+    db.setValue("fcm_grid_sequence", "-1")
+    try:
+        with pytest.raises(OptionError) as info:
+            fcm_option("fcm_grid_sequence")
+        assert str(info.value) == "option -fcm_grid_sequence -1: must be an integer >= 0"
+        assert info.value.exit_status == 2
+        db.setValue("fcm_grid_sequence", "3")
+        assert fcm_option("fcm_grid_sequence") == 3
+    finally:
+        db.delValue("fcm_grid_sequence")
+
+
+GOOD = ('[domain]\nwidth = 10.0\ndepth = 5.0\nspacing = 0.5\n'
+        '[model]\neffects = ["splitting", "merging"]\n')
+
+
+@pytest.mark.parametrize("solver, message", [
+    ("[solver]\nfcm_mg_galerkin_cycles = 3\n",
+     "s.toml: [solver] fcm_mg_galerkin_cycles = 3: must be 1 or 2"),
+    ("[solver]\nfcm_grid_sequence = -1\n",
+     "s.toml: [solver] fcm_grid_sequence = -1: must be an integer >= 0"),
+    ("[solver]\nfcm_grid_sequence = 1.0\n",
+     "s.toml: [solver] fcm_grid_sequence = 1.0: must be an integer >= 0"),
+    ('[solver.fcm]\ncontinuation_first_step = "big"\n',
+     's.toml: [solver] fcm_continuation_first_step = "big": must be a number in (0, 1]'),
+    ("[solver]\nfcm_continuation_steps = true\n",
+     "s.toml: [solver] fcm_continuation_steps = true: must be an integer >= 0"),
+])
+def test_scene_values_are_checked_when_the_scene_is_loaded(solver, message):
+    with pytest.raises(SceneError) as info:
+        parse_scene(GOOD + solver, "s.toml")
+    assert str(info.value) == message
+
+
+def test_scene_keeps_good_fcm_values_and_other_options_as_given():
+    scene = parse_scene(GOOD + "[solver]\nfcm_grid_sequence = 2\nfcm_coarse_snes_max_it = 3\n")
+    assert scene.solver == {"fcm_grid_sequence": "2", "fcm_coarse_snes_max_it": "3"}
+
+
+@pytest.mark.parametrize("args, line", [
+    (["-fcm_mg_galerkin_cycles", "3"], "option -fcm_mg_galerkin_cycles 3: must be 1 or 2"),
+    (["-fcm_grid_sequence", "1.5"], "option -fcm_grid_sequence 1.5: must be an integer >= 0"),
+])
+def test_bad_command_line_value_exits_2_with_one_line(write_scene, tmp_path, args, line):
+    r = fcm_run([write_scene(), "-o", tmp_path / "o.h5", *args])
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.splitlines() == [f"fcm-run: error: {line}"]
+    assert not list(tmp_path.glob("o*")) and "Traceback" not in r.stderr
+
+
+def test_bad_scene_value_exits_2_with_one_line(write_scene, tmp_path):
+    r = fcm_run([write_scene(solver={"fcm_mg_max_levels": 0}), "-o", tmp_path / "o.h5"])
+    assert r.returncode == 2
+    assert r.stderr.splitlines() == [f"fcm-run: error: {tmp_path / 'scene.toml'}: [solver] "
+                                     "fcm_mg_max_levels = 0: must be an integer >= 1"]
+
+
+def test_help_lists_petsc_options_and_ours(write_scene, tmp_path):
+    r = fcm_run([write_scene(), "-o", tmp_path / "h.h5", "-help", "-fcm_grid_sequence", "2"])
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    ours = lines.index("fcm-petsc options:")
+    listed = [line.split()[0] for line in lines[ours + 1:ours + 1 + len(FCM_OPTIONS)]]
+    assert listed == [f"-{name}" for name in FCM_OPTIONS]
+    assert "  -fcm_grid_sequence <now 2 : default 1>: " in r.stdout
+    assert "  -snes_max_it <" in r.stdout                  # PETSc's own listing, fine solve
+    assert "  -fcm_coarse_snes_max_it <" in r.stdout       # and the coarse solves'
+
+
+def test_usage_help_points_to_the_option_listing_and_the_exit_statuses():
+    r = fcm_run(["--help"])
+    assert r.returncode == 0
+    assert "fcm-run SCENE.toml -help" in r.stdout and "docs/options.md" in r.stdout
+    assert "6  PETSc reported an error" in r.stdout
+
+
+def test_options_page_matches_the_code():
+    page = (ROOT / "docs" / "options.md").read_text()
+    assert page == options.markdown(), "regenerate: python -m fcm_petsc.options --markdown"
+
+
+# --- the grid-sequencing solves: depth as an argument, prefix fcm_coarse_ ------------------
+
+def grid_sequenced(scene_options: dict[str, str]):
+    """Statistics of a 24 x 41 normal-load solve (one grid-sequencing level by default)."""
+    scene = scene_from_dict({"domain": {"width": 10.0, "depth": 5.0, "spacing": 0.25},
+                             "model": {"effects": ["splitting", "merging"]},
+                             "loads": [{"x": 5.0, "force": 1.0, "angle": 90.0, "width": 1.0}]})
+    nz, nx = scene.domain.shape
+    lattice = Lattice(nz, nx, 0.25, False, PETSc.COMM_WORLD)
+    before = options.options_in_force()
+    try:
+        return solve(Problem.from_scene(scene), lattice, scene_options).stats
+    except SolveError as exc:
+        return exc.stats
+    finally:   # nothing written into the database stays behind
+        assert options.options_in_force() == before
+
+
+def test_coarse_snes_option_changes_the_coarse_solve_only():
+    default = grid_sequenced({})
+    background = grid_sequenced({"fcm_grid_sequence": "0"})
+    assert len(default.coarser) == 1 and default.coarser[0].converged and not background.coarser
+    assert default.coarser[0].newton_iterations > 1
+    capped = grid_sequenced({"fcm_coarse_snes_max_it": "1", "fcm_continuation_steps": "0"})
+    (coarse,) = capped.coarser
+    assert coarse.newton_iterations == 1 and coarse.reason == "DIVERGED_MAX_IT"
+    # the fine solve starts from the background (the coarse one failed) with its own options
+    assert capped.converged and capped.newton_iterations == background.newton_iterations > 1
+
+
+def test_coarse_ksp_and_pc_options_change_the_coarse_solve_only():
+    default = grid_sequenced({})
+    lu = grid_sequenced({"fcm_coarse_ksp_type": "preonly", "fcm_coarse_pc_type": "lu"})
+    (coarse,) = lu.coarser
+    assert coarse.converged and coarse.multigrid == "" and default.coarser[0].multigrid
+    assert set(coarse.linear_iterations_per_step) == {1}
+    assert max(default.coarser[0].linear_iterations_per_step) > 1
+    assert lu.multigrid == default.multigrid != ""
+    assert lu.newton_iterations == default.newton_iterations
+
+
+def test_coarse_options_default_to_the_fine_solves():
+    capped = grid_sequenced({"snes_max_it": "1", "fcm_continuation_steps": "0"})
+    assert capped.coarser[0].newton_iterations == 1 and capped.newton_iterations == 1
+    free = grid_sequenced({"snes_max_it": "1", "fcm_coarse_snes_max_it": "50",
+                           "fcm_continuation_steps": "0"})
+    assert free.coarser[0].converged and free.coarser[0].newton_iterations > 1
+    assert not free.converged and free.newton_iterations == 1
+
+
+def test_grid_sequencing_depth_is_an_argument():
+    scene = scene_from_dict({"domain": {"width": 10.0, "depth": 5.0, "spacing": 0.25},
+                             "model": {"effects": ["splitting", "merging"]}, "loads": []})
+    nz, nx = scene.domain.shape
+    lattice = Lattice(nz, nx, 0.25, False, PETSc.COMM_WORLD)
+    problem = Problem.from_scene(scene)
+    assert len(solve(problem, lattice, {}, grid_sequence=2).stats.coarser) == 2
+    assert solve(problem, lattice, {"fcm_grid_sequence": "2"}, grid_sequence=0).stats.coarser == []

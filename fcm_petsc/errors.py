@@ -107,6 +107,8 @@ class PetscError(FcmError):
     def from_petsc(cls, error: Exception) -> "PetscError":
         """The error for a ``petsc4py.PETSc.Error``: code, innermost routine, PETSc's text."""
         code = int(getattr(error, "ierr", -1))
+        # petsc4py keeps PETSc's error stack as lines in ``_traceback_``: the routines, each
+        # "Name() at file:line", then PETSc's words (the generic text, the specific message)
         lines = [str(line).strip() for line in getattr(error, "_traceback_", None) or []]
         frames = [line for line in lines if _FRAME.match(line)]
         text = "; ".join(line for line in lines if line and not _FRAME.match(line))

@@ -21,9 +21,12 @@ import re
 import sys
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Iterator
+from typing import TYPE_CHECKING, Iterator
 
 from .errors import OptionError
+
+if TYPE_CHECKING:
+    from petsc4py import PETSc
 
 #: Defaults for every scene.  Linear ones (no merging, or linearised) replace the Newton
 #: iteration by one linear solve (``snes_type ksponly``) to a tight tolerance.
@@ -240,7 +243,7 @@ def help_lines() -> list[str]:
     return lines
 
 
-def print_help(comm=None) -> None:
+def print_help(comm: PETSc.Comm | None = None) -> None:
     """Print :func:`help_lines` on rank 0 of ``comm`` (default: PETSc's world)."""
     from petsc4py import PETSc
     for line in help_lines():

@@ -1,6 +1,5 @@
 """fcm-petsc's own options (typed, range-checked, listed by -help), the fcm_coarse_ prefix of
 the grid-sequencing solves, and the generated options page."""
-from pathlib import Path
 
 import pytest
 from petsc4py import PETSc

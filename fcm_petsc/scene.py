@@ -21,14 +21,14 @@ from typing import Any, Callable
 import numpy as np
 
 from fcm_petsc import model as fcm_model
+from fcm_petsc.errors import SceneError, one_line
 from fcm_petsc.geometry import ROW_FACTOR, lattice_shape
+from fcm_petsc.numerics import SCHEMES, SURFACES
+from fcm_petsc.options import FCM_OPTIONS
 
-#: Discretisations the solver knows; ``[numerics] scheme`` must be one of them.
-SCHEMES = ("second-order", "first-order", "positive")
 #: Terms of the source ``S(P)`` a scene may switch on, in canonical order.
 EFFECTS = ("splitting", "merging")
 LATERAL = ("open", "periodic")
-SURFACES = ("traction", "inflow")
 #: Peak memory of the solver per lattice node (measured), see `estimate_memory_bytes`.
 BYTES_PER_NODE = 16384
 
@@ -39,13 +39,6 @@ _TABLES = ("domain", "model", "loads", "numerics", "solver", "output")
 _OPTION_NAME = re.compile(r"[A-Za-z0-9_]+")
 _REQUIRED = object()
 _MAX_SHOWN = 60  # characters of a value quoted in an error message
-
-
-class SceneError(Exception):
-    """Bad scene input; the message is one line: source, table, key, value and the problem."""
-
-    def __init__(self, message: str):
-        super().__init__(_one_line(message))
 
 
 @dataclass(frozen=True)
@@ -390,7 +383,9 @@ def _read_load(t: _Table, domain: Domain) -> Load:
 
 
 def _read_solver(source: str, table: Any) -> dict[str, str]:
-    """``[solver]`` as PETSc options; nested tables are joined with ``_`` (Firedrake style)."""
+    """``[solver]`` as PETSc options; nested tables are joined with ``_`` (Firedrake style).
+
+    Values of fcm-petsc's own options (`fcm_petsc.options.FCM_OPTIONS`) are checked here."""
     if not isinstance(table, dict):
         raise SceneError(f"{source}: [solver]: must be a table, got {_kind(table)}")
     options: dict[str, str] = {}
@@ -412,6 +407,11 @@ def _flatten_options(source: str, table: dict, prefix: str, options: dict[str, s
         if name in options:
             raise SceneError(f"{where}: option given twice (nested tables are joined with _)")
         options[name] = _option_string(value, f"{where} = {_show(value)}")
+        if name in FCM_OPTIONS:
+            try:
+                FCM_OPTIONS[name].parse(options[name])
+            except ValueError as e:
+                raise SceneError(f"{where} = {_show(value)}: {e}") from None
 
 
 def _option_string(value: Any, where: str) -> str:
@@ -516,19 +516,10 @@ def _toml(value: Any) -> str:
         return "[" + ", ".join(map(_toml, value)) + "]"
     if isinstance(value, dict):
         return "{" + ", ".join(f"{_key(k)} = {_toml(v)}" for k, v in value.items()) + "}"
-    return _one_line(repr(value))
+    return one_line(repr(value))
 
 
 def _show(value: Any) -> str:
     """``value`` for an error message, cut to `_MAX_SHOWN` characters."""
     text = _toml(value)
     return text if len(text) <= _MAX_SHOWN else text[:_MAX_SHOWN - 3] + "..."
-
-
-_LINE_BREAKS = {ord(c): f"\\x{ord(c):02x}" if ord(c) < 0x100 else f"\\u{ord(c):04x}"
-                for c in "\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029"}
-
-
-def _one_line(text: str) -> str:
-    """``text`` with every line-break character escaped."""
-    return text.translate(_LINE_BREAKS)

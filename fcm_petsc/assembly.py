@@ -30,6 +30,7 @@ from dataclasses import replace
 import numpy as np
 from petsc4py import PETSc
 
+from . import events
 from .lattice import Lattice
 from .model import NDIR
 from .problem import SURFACE_CHAINS, SURFACE_PARTNER, Problem
@@ -37,12 +38,18 @@ from .scene import SCHEMES
 
 
 class Discretisation:
-    """The scheme of the module docstring for one ``problem`` on one ``lattice``."""
+    """The scheme of the module docstring for one ``problem`` on one ``lattice``.
 
-    def __init__(self, lattice: Lattice, problem: Problem, scheme: str = "second-order"):
+    ``log_events``: the PETSc log events of its residual and Jacobian (:mod:`fcm_petsc.events`),
+    those of a solve's own operator by default, ``events.MG_LEVEL`` for a multigrid level.
+    """
+
+    def __init__(self, lattice: Lattice, problem: Problem, scheme: str = "second-order",
+                 log_events: events.OperatorEvents = events.SOLVE):
         if scheme not in SCHEMES:
             raise ValueError(f"unknown scheme {scheme!r}; expected one of {SCHEMES}")
         self.lattice, self.problem, self.scheme = lattice, problem, scheme
+        self.log_events = log_events
         L = lattice
         self.surface_rows = {k: np.flatnonzero(L.surface) for k in SURFACE_CHAINS}
         inflow = {k: ~L.interior[k] for k in range(NDIR)}
@@ -62,6 +69,7 @@ class Discretisation:
         self._build_pattern()
 
     # -- residual ------------------------------------------------------------------------
+    @events.logged("residual")
     def residual(self, U: np.ndarray) -> np.ndarray:
         """``F`` of shape ``(n_owned, 6)`` from the ghosted node array ``U`` ``(n_local, 6)``."""
         L, h, pb = self.lattice, self.lattice.h, self.problem
@@ -135,6 +143,7 @@ class Discretisation:
         A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
         return A
 
+    @events.logged("jacobian_values")
     def jacobian_values(self, U: np.ndarray) -> np.ndarray:
         """Entries matching the pattern of :meth:`_build_pattern`, for state ``U``."""
         L, h, pb = self.lattice, self.lattice.h, self.problem
@@ -168,9 +177,10 @@ class Discretisation:
     def assemble_jacobian(self, U: np.ndarray, A: PETSc.Mat) -> None:
         """Assemble the Jacobian at ghosted state ``U`` into ``A`` (pattern of create_matrix)."""
         V = self.jacobian_values(U)
-        A.zeroEntries()
-        A.setValuesRCV(self._rows[:, None], self._cols, V[:, None, :])
-        A.assemble()
+        with self.log_events.jacobian_insert:
+            A.zeroEntries()
+            A.setValuesRCV(self._rows[:, None], self._cols, V[:, None, :])
+            A.assemble()
 
 
 def preallocated_aij(rows: np.ndarray, cols: np.ndarray, row_range: tuple[int, int],

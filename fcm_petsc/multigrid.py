@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
+from . import events
 from .assembly import Discretisation, preallocated_aij
 from .lattice import Lattice
 from .model import NDIR
@@ -110,6 +111,7 @@ class LatticeMultigrid:
     ``levels[0]`` is the coarsest discretisation, ``levels[-1]`` the fine one.
     """
 
+    @events.timed(events.MG_SETUP)
     def __init__(self, fine: Discretisation, max_levels: int, coarse_nodes: int,
                  rediscretize_spacing: float, galerkin_cycles: int):
         self.galerkin_cycles = galerkin_cycles
@@ -121,7 +123,8 @@ class LatticeMultigrid:
             coarse = coarse_lattice(lat)
             if coarse is None:
                 break
-            self.levels.insert(0, Discretisation(coarse, fine.problem, fine.scheme))
+            self.levels.insert(0, Discretisation(coarse, fine.problem, fine.scheme,
+                                                 log_events=events.MG_LEVEL))
         n = len(self.levels)
         self.interp = [None] + [interpolation(self.levels[l - 1].lattice, self.levels[l].lattice)
                                 for l in range(1, n)]
@@ -180,6 +183,7 @@ class LatticeMultigrid:
             pc.setMGRestriction(l, self.restrict[l])
             pc.setMGCycleTypeOnLevel(l, self.cycles(l))
 
+    @events.timed(events.MG_UPDATE)
     def update(self, X: PETSc.Vec, J: PETSc.Mat, pc: PETSc.PC) -> None:
         """Recompute the coarse operators for fine state ``X`` and fine Jacobian ``J``."""
         self._states[-1] = X

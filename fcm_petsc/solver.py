@@ -16,6 +16,7 @@ from typing import Callable
 import numpy as np
 from petsc4py import PETSc
 
+from . import events
 from .assembly import Discretisation
 from .lattice import Lattice
 from .multigrid import LatticeMultigrid, coarse_lattice, interpolation
@@ -27,11 +28,11 @@ KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isu
 
 
 def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, str], log,
-                   scheme: str, coarser: list["SolveStats"]):
+                   scheme: str, coarser: list["SolveStats"], on_step=None):
     """Grid sequencing: solve on the lattice of spacing 2h first and interpolate.
 
     The statistics of the coarse solves (also a failed one) are appended to ``coarser``,
-    coarsest first.
+    coarsest first.  They run in the PETSc log stage ``events.GRID_SEQUENCING``.
 
     ``-fcm_grid_sequence N`` (default 1) nests this N times; 0 switches it off.  Newton on the fine lattice then
     starts close to its solution, which on deep domains saves most of the damped steps from
@@ -47,7 +48,9 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
     before = db.getString("fcm_grid_sequence") if db.hasName("fcm_grid_sequence") else None
     db.setValue("fcm_grid_sequence", str(levels - 1))
     try:
-        coarse_solution = solve(problem, coarse, scene_options, log=log, scheme=scheme)
+        with events.GRID_SEQUENCING:
+            coarse_solution = solve(problem, coarse, scene_options, log=log, scheme=scheme,
+                                    on_step=on_step)
     except SolveError as exc:
         coarser += exc.stats.levels
         log(f"grid sequencing: the coarse solve failed ({exc}); starting from the background")
@@ -156,17 +159,20 @@ class Solution:
 def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
           initial: Callable[[Lattice, PETSc.Vec], None] | None = None,
           log: Callable[[str], None] = lambda line: None,
-          scheme: str = "second-order") -> Solution:
+          scheme: str = "second-order", *,
+          on_step: Callable[[int, float], None] | None = None) -> Solution:
     """Solve ``problem`` on ``lattice``; raise :class:`SolveError` if it does not converge.
 
     ``initial(lattice, U)`` may fill the initial guess; the default is the inflow state
-    (the background, or zero when linearised).
+    (the background, or zero when linearised).  ``log`` and ``on_step``: as for
+    :class:`NewtonSolver` (every solve of the grid sequencing gets them).
     """
     with solver_options(scene_options, problem.linear) as defaults:
         coarser: list[SolveStats] = []
         if initial is None and not problem.linear:
-            initial = _grid_sequence(problem, lattice, scene_options, log, scheme, coarser)
-        solution = _solve(problem, lattice, initial, log, scheme)
+            initial = _grid_sequence(problem, lattice, scene_options, log, scheme, coarser,
+                                     on_step)
+        solution = NewtonSolver(problem, lattice, scheme, log=log, on_step=on_step).solve(initial)
         solution.stats.coarser = coarser
         free_dropped_objects(lattice.da.getComm())
         unused = unused_options()
@@ -201,89 +207,132 @@ def free_dropped_objects(comm: PETSc.Comm) -> None:
         cleanup(PETSc.COMM_SELF)        # ghosted (local) vectors live on COMM_SELF
 
 
-def _solve(problem: Problem, lattice: Lattice, initial, log, scheme: str) -> Solution:
-    t0 = time.perf_counter()
-    stats = SolveStats(linear_problem=problem.linear, unknowns=lattice.unknowns)
-    disc = Discretisation(lattice, problem, scheme)
-    comm = lattice.da.getComm()
-    J = disc.create_matrix()
-    X = lattice.da.createGlobalVec()
-    F = X.duplicate()
-    X_local = lattice.da.createLocalVec()
+class NewtonSolver:
+    """SNES on one lattice: the discretisation, its Jacobian, the multigrid and the callbacks.
 
-    def function(snes, x, f):
-        f.setArray(disc.residual(lattice.to_local(x, X_local)).ravel())
+    Build it while the solver options are in force (:func:`solve` does, inside
+    :func:`~fcm_petsc.options.solver_options`): ``setFromOptions`` reads them, under the
+    options ``prefix``.  :meth:`solve` runs Newton, with load continuation where it fails at the
+    full load, and returns the :class:`Solution`.
 
-    snes = PETSc.SNES().create(comm=comm)
-    snes.setFunction(function, F)
-    snes.setFromOptions()
-    ksp = snes.getKSP()
-    pc = ksp.getPC()
-    mg = None
-    if pc.getType() == PETSc.PC.Type.MG:
-        mg = LatticeMultigrid(disc, int(fcm_option("fcm_mg_max_levels")),
-                              int(fcm_option("fcm_mg_coarse_nodes")),
-                              float(fcm_option("fcm_mg_rediscretize_spacing")),
-                              int(fcm_option("fcm_mg_galerkin_cycles")))
-        mg.configure(pc)
-        pc.setFromOptions()
-        stats.multigrid = mg.describe()
+    ``log(line)`` receives the progress lines; ``on_step(its, fnorm)``, if given, is called at
+    every Newton step after its line, on every rank (it may raise to end the solve: the
+    exception leaves ``snes.solve``).  ``stats`` fills as the solve goes.
+    """
 
-    def jacobian(snes, x, A, P):
-        stats.jacobian_evaluations += 1
-        disc.assemble_jacobian(lattice.to_local(x, X_local), P)
-        if mg is not None:
-            mg.update(x, P, pc)
+    def __init__(self, problem: Problem, lattice: Lattice, scheme: str = "second-order",
+                 prefix: str = "", *, log: Callable[[str], None] = lambda line: None,
+                 on_step: Callable[[int, float], None] | None = None):
+        t0 = time.perf_counter()
+        self.problem, self.lattice, self.log, self.on_step = problem, lattice, log, on_step
+        self.stats = SolveStats(linear_problem=problem.linear, unknowns=lattice.unknowns)
+        self.disc = Discretisation(lattice, problem, scheme)
+        self.J = self.disc.create_matrix()
+        self.X = lattice.da.createGlobalVec()
+        self.F = self.X.duplicate()
+        self._local = lattice.da.createLocalVec()
+        self.snes = PETSc.SNES().create(comm=lattice.da.getComm())
+        if prefix:
+            self.snes.setOptionsPrefix(prefix)
+        self.snes.setFunction(self.function, self.F)
+        self.snes.setFromOptions()
+        self.ksp = self.snes.getKSP()
+        self.pc = self.ksp.getPC()
+        self.mg = None
+        if self.pc.getType() == PETSc.PC.Type.MG:
+            self.mg = LatticeMultigrid(self.disc, int(fcm_option("fcm_mg_max_levels")),
+                                       int(fcm_option("fcm_mg_coarse_nodes")),
+                                       float(fcm_option("fcm_mg_rediscretize_spacing")),
+                                       int(fcm_option("fcm_mg_galerkin_cycles")))
+            self.mg.configure(self.pc)
+            self.pc.setFromOptions()
+            self.stats.multigrid = self.mg.describe()
+        self.snes.setJacobian(self.jacobian, self.J, self.J)
+        self.snes.setConvergenceHistory(length=1000)
+        self.snes.setMonitor(self.monitor)
+        self._setup_seconds = time.perf_counter() - t0
+        self._started = time.perf_counter()
 
-    snes.setJacobian(jacobian, J, J)
-    snes.setConvergenceHistory(length=1000)
-    started = [time.perf_counter()]
+    # -- what the callbacks compute ------------------------------------------------------
+    def residual(self, x: PETSc.Vec, f: PETSc.Vec) -> None:
+        """``f = F(x)`` at the current load factor: ghost update, numpy residual, copy."""
+        f.setArray(self.disc.residual(self.lattice.to_local(x, self._local)).ravel())
 
-    def monitor(snes, its, fnorm):
+    def assemble_jacobian(self, x: PETSc.Vec, P: PETSc.Mat) -> None:
+        """The Jacobian at ``x`` into ``P``: ghost update, numpy entries, insertion, assembly."""
+        self.disc.assemble_jacobian(self.lattice.to_local(x, self._local), P)
+
+    # -- SNES callbacks --------------------------------------------------------------------
+    def function(self, snes: PETSc.SNES, x: PETSc.Vec, f: PETSc.Vec) -> None:
+        self.residual(x, f)
+
+    def jacobian(self, snes: PETSc.SNES, x: PETSc.Vec, A: PETSc.Mat, P: PETSc.Mat) -> None:
+        """The Jacobian, then the multigrid's coarse operators at the same state."""
+        self.stats.jacobian_evaluations += 1
+        self.assemble_jacobian(x, P)
+        if self.mg is not None:
+            self.mg.update(x, P, self.pc)
+
+    def monitor(self, snes: PETSc.SNES, its: int, fnorm: float) -> None:
+        stats = self.stats
         if its > 0:
             stats.linear_iterations_per_step.append(snes.getKSP().getIterationNumber())
         lin = stats.linear_iterations_per_step[-1] if its > 0 else 0
-        log(f"  step {its:2d}  |F| = {fnorm:.3e}  linear its {lin:3d}  "
-            f"{time.perf_counter() - started[0]:7.2f} s")
+        self.log(f"  step {its:2d}  |F| = {fnorm:.3e}  linear its {lin:3d}  "
+                 f"{time.perf_counter() - self._started:7.2f} s")
+        if self.on_step is not None:
+            self.on_step(its, fnorm)
 
-    snes.setMonitor(monitor)
-    if initial is None:
-        lattice.owned_array(X, readonly=False)[...] = problem.inflow_state
-    else:
-        initial(lattice, X)
-    if problem.linear:
-        log("linear scene: one linear solve (SNES ksponly), operator assembled once")
-    stats.setup_seconds = time.perf_counter() - t0
-    started[0] = time.perf_counter()
-
-    def attempt(load_factor: float, x: PETSc.Vec) -> bool:
-        disc.load_factor = load_factor
+    # -- the solve -------------------------------------------------------------------------
+    def attempt(self, load_factor: float, x: PETSc.Vec) -> bool:
+        """One SNES solve from ``x`` at ``load_factor`` of the loads; True if it converged."""
+        snes, stats = self.snes, self.stats
+        self.disc.load_factor = load_factor
         snes.solve(None, x)
         stats.newton_iterations += snes.getIterationNumber()
         stats.linear_iterations += snes.getLinearSolveIterations()
         stats.residual_history += [float(r) for r in snes.getConvergenceHistory()[0]]
         stats.reason = SNES_REASONS.get(snes.getConvergedReason(), str(snes.getConvergedReason()))
-        kr = ksp.getConvergedReason()
+        kr = self.ksp.getConvergedReason()
         stats.linear_reason = KSP_REASONS.get(kr, str(kr))
-        return snes.getConvergedReason() > 0 and (not problem.linear or kr > 0)
+        return snes.getConvergedReason() > 0 and (not self.problem.linear or kr > 0)
 
-    start = X.copy()
-    converged = attempt(1.0, X)
-    if not converged and not problem.linear and problem.loads:
-        # each continuation step starts near its solution: cap its Newton steps
-        max_it = snes.getTolerances()[3]
-        snes.setTolerances(max_it=min(max_it, int(fcm_option("fcm_continuation_newton_steps"))))
-        converged = _continue_in_load(attempt, start, X, stats, log)
-        snes.setTolerances(max_it=max_it)
-    stats.solve_seconds = time.perf_counter() - started[0]
-    if problem.linear:
-        stats.linear_iterations_per_step = [ksp.getIterationNumber()]
-    disc.load_factor = 1.0
-    function(snes, X, F)
-    stats.final_residual = F.norm()
-    if problem.linear:
-        stats.residual_history.append(stats.final_residual)
-    stats.converged = converged and np.isfinite(stats.final_residual)
-    snes.destroy()
-    J.destroy()
-    return Solution(lattice, disc, X, stats)
+    def solve(self, initial: Callable[[Lattice, PETSc.Vec], None] | None = None) -> Solution:
+        """Newton from ``initial(lattice, X)`` (default: the inflow state); the SNES and the
+        Jacobian are destroyed after it, the solution vector goes with the result."""
+        t0 = time.perf_counter()
+        problem, lattice, stats, X = self.problem, self.lattice, self.stats, self.X
+        if initial is None:
+            lattice.owned_array(X, readonly=False)[...] = problem.inflow_state
+        else:
+            initial(lattice, X)
+        if problem.linear:
+            self.log("linear scene: one linear solve (SNES ksponly), operator assembled once")
+        stats.setup_seconds = self._setup_seconds + time.perf_counter() - t0
+        self._started = time.perf_counter()
+        start = X.copy()
+        converged = self.attempt(1.0, X)
+        if not converged and not problem.linear and problem.loads:
+            # each continuation step starts near its solution: cap its Newton steps
+            max_it = self.snes.getTolerances()[3]
+            self.snes.setTolerances(max_it=min(max_it,
+                                               int(fcm_option("fcm_continuation_newton_steps"))))
+            converged = _continue_in_load(self.attempt, start, X, stats, self.log)
+            self.snes.setTolerances(max_it=max_it)
+        stats.solve_seconds = time.perf_counter() - self._started
+        if problem.linear:
+            stats.linear_iterations_per_step = [self.ksp.getIterationNumber()]
+        self.disc.load_factor = 1.0
+        self.residual(X, self.F)
+        stats.final_residual = self.F.norm()
+        if problem.linear:
+            stats.residual_history.append(stats.final_residual)
+        stats.converged = converged and np.isfinite(stats.final_residual)
+        self.snes.destroy()
+        self.J.destroy()
+        return Solution(lattice, self.disc, X, stats)
+
+    def destroy(self) -> None:
+        """Free the PETSc objects of a solver whose :meth:`solve` was not called."""
+        for obj in (self.snes, self.J, self.X, self.F, self._local):
+            obj.destroy()

@@ -6,12 +6,12 @@ imported, once per process (PETSc keeps one event per name).  Times are inclusiv
 are.
 
 Events of a discretised operator (:class:`~fcm_petsc.assembly.Discretisation`), one set for the
-operator a Newton solve iterates with (``FCM*``) and one for the rediscretised coarse levels of
-the lattice multigrid (``FCMMGLevel*``):
+operator a Newton solve iterates with (prefix ``FCM``) and one for the rediscretised coarse
+levels of the lattice multigrid (prefix ``FCMMG``):
 
-* ``...Residual``: the residual (numpy, on the ghosted local array);
-* ``...JacobianValues``: the Jacobian's entries (numpy);
-* ``...JacobianInsert``: inserting them into the matrix and assembling it.
+* ``FCMResidual``: the residual (numpy, on the ghosted local array);
+* ``FCMJacValues``: the Jacobian's entries (numpy);
+* ``FCMJacInsert``: inserting them into the matrix and assembling it.
 
 Events of the lattice multigrid (:class:`~fcm_petsc.multigrid.LatticeMultigrid`):
 
@@ -31,7 +31,7 @@ from typing import Callable
 from petsc4py import PETSc
 
 #: The events of one operator, after its prefix.
-OPERATOR_PARTS = ("Residual", "JacobianValues", "JacobianInsert")
+OPERATOR_PARTS = ("Residual", "JacValues", "JacInsert")
 
 
 @dataclass(frozen=True)
@@ -72,7 +72,7 @@ def logged(kind: str) -> Callable:
 #: the operator a Newton solve iterates with
 SOLVE = OperatorEvents.named("FCM")
 #: the rediscretised coarse levels of the lattice multigrid
-MG_LEVEL = OperatorEvents.named("FCMMGLevel")
+MG_LEVEL = OperatorEvents.named("FCMMG")
 MG_SETUP = PETSc.Log.Event("FCMMGSetUp")
 MG_UPDATE = PETSc.Log.Event("FCMMGUpdate")
 GRID_SEQUENCING = PETSc.Log.Stage("FCM grid sequencing")

@@ -58,7 +58,7 @@ def test_parallel_study_ran_on_two_ranks_and_saved_the_log(quick_out):
     ranks = sorted(int(r["ranks"]) for r in rows(out / "parallel.csv"))
     assert ranks == [1, 2]
     log = (out / "parallel_log_view.txt").read_text()
-    assert "fcm-bench parallel: 2 ranks" in log and "FCMBench_residual" in log
+    assert "fcm-bench parallel: 2 ranks" in log and "FCMResidual" in log
 
 
 @pytest.mark.mpi

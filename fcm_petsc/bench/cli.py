@@ -22,8 +22,9 @@ import sys
 import time
 from pathlib import Path
 
-STUDY_ORDER = ("accuracy", "workprecision", "solvers", "workunits", "iterations", "parallel",
-               "report")
+from .studies import STUDIES
+
+STUDY_ORDER = STUDIES + ("report",)
 CHOICES = STUDY_ORDER + ("all",)
 OWN_WITH_VALUE = ("--out", "--repeats", "--time-limit", "--repeat-below", "--schemes",
                   "--solvers", "--max-unknowns")
@@ -89,8 +90,9 @@ def main(argv: list[str] | None = None) -> int:
     PETSc.Log.begin()                   # event times for the breakdowns (cheap)
 
     from . import cases, studies
-    from .measure import Printer, instrument
+    from .measure import Printer
     from .report import report
+    from .studies.context import Bench
 
     plan = cases.QUICK if args.quick else cases.FULL
     comm = PETSc.COMM_WORLD
@@ -101,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     if comm.getRank() == 0:
         out.mkdir(parents=True, exist_ok=True)
     comm.barrier()
-    b = studies.Bench(
+    b = Bench(
         plan=plan, out=out, comm=comm, echo=echo,
         schemes=_names(args.schemes, cases.SCHEMES, "schemes", p),
         solvers=_names(args.solvers, tuple(plan.solvers) if not args.solvers else
@@ -111,10 +113,8 @@ def main(argv: list[str] | None = None) -> int:
         repeat_below=args.repeat_below or plan.repeat_below,
         argv=argv, petsc_argv=petsc_args, figures=not args.no_figures,
         max_unknowns=args.max_unknowns)
-    wrapped = instrument()
     echo(f"fcm-bench {plan.name}: studies {', '.join(todo)}; {comm.getSize()} rank(s); out "
-         f"{out}; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}; "
-         f"instrumented {', '.join(wrapped) or 'nothing'}")
+         f"{out}; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     if petsc_args:
         echo(f"PETSc options from the command line apply to every run: {' '.join(petsc_args)}")
     started = time.time()
@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                     report(out)
                     echo(f"report: wrote {out / 'targets.md'} and {out / 'report.md'}")
             else:
-                getattr(studies, study)(b)
+                studies.run(study, b)
             echo(f"{study}: done in {time.perf_counter() - t:.1f} s")
             comm.barrier()
     except Exception as exc:  # a bug on one rank must end the job, not hang it

@@ -16,10 +16,14 @@ What is measured (and said in the report):
 * Before each run :func:`fcm_petsc.solver.free_dropped_objects` (which every solve also
   calls) frees what earlier runs left to Python's garbage collector, so runs do not inherit
   each other's memory.
-* Python callbacks (mean over the ranks): the residual and Jacobian methods of the discretisation and the
-  multigrid's coarse-operator update are wrapped (in this process only) by timers that also
-  open PETSc log events (``FCMBench_*``), so ``-log_view`` shows them; PETSc's own events
-  (``KSPSolve``, ``PCSetUp``, ...) are read from its log (``PetscLogEventGetPerfInfo``).
+* Where the time went (means over the ranks), read from PETSc's log
+  (``PetscLogEventGetPerfInfo``) in the run's stage and in the grid-sequencing stage: PETSc's
+  own events (``KSPSolve``, ``PCSetUp``, ...) and the core's (:mod:`fcm_petsc.events`): the
+  residual and the Jacobian's entries and assembly, ``_fine`` on the run's lattice and
+  ``_coarse`` on every other (grid-sequencing lattices, multigrid levels), and the
+  multigrid's coarse-operator update.
+* The solve is :func:`fcm_petsc.solver.solve` itself; the wall-clock limit is checked at
+  every Newton step through its ``on_step`` hook.
 
 A failing or diverging solver, a PETSc error or the wall-clock limit ends the run with a row
 whose ``status`` / ``reason`` say why; nothing is raised.
@@ -27,79 +31,34 @@ whose ``status`` / ``reason`` say why; nothing is raised.
 from __future__ import annotations
 
 import ctypes
-import functools
 import gc
+import math
 import os
 import resource
 import sys
 import time
-from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
 from petsc4py import PETSc
 
+from .. import events as fcm_events
 from .. import model
 from ..lattice import Lattice
 from ..problem import Problem
 from ..scene import scene_from_dict
 from ..solver import SolveError, free_dropped_objects, solve
 
-#: PETSc events read after each run (inclusive times, this rank; the maximum over ranks is kept).
+#: PETSc events read after each run (inclusive times, this rank, every stage of a solve).
 EVENTS = ("SNESSolve", "SNESFunctionEval", "SNESJacobianEval", "SNESLineSearch", "KSPSolve",
           "KSPSetUp", "PCSetUp", "PCApply", "MatMult", "MatLUFactorNum", "MatLUFactorSym",
           "MatILUFactorSym", "MatPtAPNumeric", "MatPtAPSymbolic", "MatAssemblyEnd",
           "VecScatterBegin", "VecScatterEnd")
 
-# -- time spent in the Python callbacks (filled by the wrappers of `instrument`) ---------------
-TIMES: dict[str, float] = defaultdict(float)
-COUNTS: dict[str, int] = defaultdict(int)
-_FINE: list[Lattice | None] = [None]       # the lattice of the run in progress
-_INSTRUMENTED: list[str] = []
-
 
 class TimeLimit(Exception):
     """The run exceeded its wall-clock limit (checked collectively at every Newton step)."""
-
-
-def instrument() -> list[str]:
-    """Wrap the discretisation's residual / Jacobian and the multigrid update with timers.
-
-    Idempotent; returns the wrapped names.  Only this process is affected (no source edited);
-    a method that no longer exists is skipped, so a changed core degrades to fewer numbers.
-    """
-    if _INSTRUMENTED:
-        return list(_INSTRUMENTED)
-    from .. import assembly, multigrid
-    targets = [(getattr(assembly, "Discretisation", None), "residual"),
-               (getattr(assembly, "Discretisation", None), "jacobian_values"),
-               (getattr(assembly, "Discretisation", None), "assemble_jacobian"),
-               (getattr(multigrid, "LatticeMultigrid", None), "update")]
-    for cls, name in targets:
-        f = getattr(cls, name, None) if cls is not None else None
-        if f is None or getattr(f, "_fcm_bench", False):
-            continue
-        key = "mg_update" if name == "update" else name
-        event = PETSc.Log.Event(f"FCMBench_{key}")
-
-        def wrapper(self, *args, _f=f, _key=key, _event=event, **kwargs):
-            level = "" if _key == "mg_update" else (
-                "_fine" if getattr(self, "lattice", None) is _FINE[0] else "_coarse")
-            _event.begin()
-            t = time.perf_counter()
-            try:
-                return _f(self, *args, **kwargs)
-            finally:
-                TIMES[_key + level] += time.perf_counter() - t
-                COUNTS[_key + level] += 1
-                _event.end()
-
-        functools.update_wrapper(wrapper, f)
-        wrapper._fcm_bench = True
-        setattr(cls, name, wrapper)
-        _INSTRUMENTED.append(f"{cls.__name__}.{name}")
-    return list(_INSTRUMENTED)
 
 
 # -- memory --------------------------------------------------------------------------------------
@@ -162,19 +121,56 @@ def available_memory_bytes() -> float:
 
 # -- PETSc log -----------------------------------------------------------------------------------
 _EVENT_OBJECTS: dict[str, Any] = {}
+#: The stages a run's solves log into: the current one (getPerfInfo's None), where the run's
+#: own solve logs, and the one of the grid-sequencing solves.
+_RUN, _GRID_SEQUENCING = None, fcm_events.GRID_SEQUENCING.id
+
+
+def _perf(event, stage: int | None) -> tuple[float, float]:
+    """(count, time) of ``event`` in ``stage`` (an id, or the current one), this rank."""
+    try:
+        info = event.getPerfInfo(stage)
+    except PETSc.Error:          # logging not active
+        return math.nan, math.nan
+    return float(info["count"]), float(info["time"])
+
+
+def _sum(pairs) -> tuple[float, float]:
+    """(count, time) summed over ``(event, stage)`` pairs."""
+    counts, times = zip(*(_perf(e, st) for e, st in pairs))
+    return sum(counts), sum(times)
+
+
+def _callback_log() -> dict[str, tuple[float, float]]:
+    """(count, time) of the core's callbacks: ``residual``, ``jacobian_values`` and
+    ``assemble_jacobian`` (entries and insertion) ``_fine`` (the operator of the run's own solve)
+    and ``_coarse`` (grid-sequencing solves and multigrid levels), and ``mg_update``."""
+    def fine(kind: str):
+        return [(getattr(fcm_events.SOLVE, kind), _RUN)]
+
+    def coarse(kind: str):
+        return [(getattr(fcm_events.SOLVE, kind), _GRID_SEQUENCING)] + [
+            (getattr(fcm_events.MG_LEVEL, kind), st) for st in (_RUN, _GRID_SEQUENCING)]
+
+    out = {}
+    for level, which in (("fine", fine), ("coarse", coarse)):
+        out[f"residual_{level}"] = _sum(which("residual"))
+        values = _sum(which("jacobian_values"))
+        insert = _sum(which("jacobian_insert"))
+        out[f"jacobian_values_{level}"] = values
+        out[f"assemble_jacobian_{level}"] = (insert[0], values[1] + insert[1])
+    out["mg_update"] = _sum([(fcm_events.MG_UPDATE, st) for st in (_RUN, _GRID_SEQUENCING)])
+    return out
 
 
 def event_times() -> dict[str, float]:
-    """Cumulative inclusive time of each of `EVENTS` in the current log stage (this rank)."""
+    """Cumulative inclusive time of each of `EVENTS` over a solve's stages (this rank)."""
     out = {}
     for name in EVENTS:
         ev = _EVENT_OBJECTS.get(name)
         if ev is None:
             ev = _EVENT_OBJECTS[name] = PETSc.Log.Event(name)
-        try:
-            out[name] = float(ev.getPerfInfo()["time"])
-        except PETSc.Error:          # logging not active
-            out[name] = float("nan")
+        out[name] = _sum([(ev, _RUN), (ev, _GRID_SEQUENCING)])[1]
     return out
 
 
@@ -266,14 +262,15 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
     reset_ok = reset_peak_memory()
     base_kb = _status_kb("VmRSS")
     row["load_start"] = _load1()
-    events0 = event_times()
-    times0, counts0 = dict(TIMES), dict(COUNTS)
+    events0, callbacks0 = event_times(), _callback_log()
     comm.barrier()
     t0 = time.perf_counter()
 
     def log(line: str) -> None:
         if echo is not None and line.lstrip().startswith("step"):
             echo(line)
+
+    def on_step(its: int, fnorm: float) -> None:
         elapsed = allmax(comm, time.perf_counter() - t0)
         if elapsed > time_limit:
             raise TimeLimit(f"wall-clock limit {time_limit:g} s exceeded after {elapsed:.0f} s")
@@ -282,8 +279,8 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
     status, reason = "ok", ""
     try:
         lattice = Lattice(nz, nx, sc.domain.spacing, sc.domain.periodic, comm)
-        _FINE[0] = lattice
-        solution = solve(problem, lattice, sc.solver, log=log, scheme=sc.numerics.scheme)
+        solution = solve(problem, lattice, sc.solver, log=log, scheme=sc.numerics.scheme,
+                         on_step=on_step)
         stats = solution.stats
         if not stats.converged:
             status, reason = "failed", f"SNES {stats.reason}, KSP {stats.linear_reason}"
@@ -296,9 +293,8 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
         status, reason = "PETSc error", f"PETSc error {e.ierr}: {_petsc_message(e)}"
     comm.barrier()
     wall = allmax(comm, time.perf_counter() - t0)
-    _FINE[0] = None
     peak_kb = peak_memory_kb(reset_ok)
-    events1 = event_times()
+    events1, callbacks1 = event_times(), _callback_log()
     row.update(status=status, reason=reason, wall_s=wall, load_end=_load1(),
                peak_rss_mb=allsum(comm, peak_kb) / 1024.0,
                base_rss_mb=allsum(comm, base_kb) / 1024.0,
@@ -320,12 +316,13 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
                    final_residual=stats.final_residual, snes_reason=stats.reason,
                    ksp_reason=stats.linear_reason,
                    mg_levels=len(stats.multigrid.splitlines()) if stats.multigrid else 0)
-    # callback timers and PETSc events: the mean over the ranks, so that differences of
-    # nested times stay consistent (a maximum of each could come from different ranks)
+    # callback and PETSc events: the mean over the ranks, so that differences of nested
+    # times stay consistent (a maximum of each could come from different ranks)
     size = comm.getSize()
-    for key in sorted(set(TIMES) | set(times0)):
-        row[f"py_{key}_s"] = allsum(comm, TIMES.get(key, 0.0) - times0.get(key, 0.0)) / size
-        row[f"n_{key}"] = COUNTS.get(key, 0) - counts0.get(key, 0)
+    for key in sorted(callbacks1):
+        (n0, s0), (n1, s1) = callbacks0[key], callbacks1[key]
+        row[f"py_{key}_s"] = allsum(comm, s1 - s0) / size
+        row[f"n_{key}"] = int(n1 - n0) if math.isfinite(n1 - n0) else math.nan
     for name in EVENTS:
         row[f"ev_{name}_s"] = allsum(comm, events1[name] - events0[name]) / size
     run = Run(row)
@@ -337,6 +334,47 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
         if lattice is not None:
             lattice.destroy()
     return run
+
+
+def breakdown(r: dict) -> dict:
+    """Where a run's wall time went, from the core's callback events and PETSc's own.
+
+    ``t_outside``: wall time outside every ``SNESSolve`` (the solver builds lattices,
+    discretisations, the multigrid hierarchy and, with grid sequencing, interpolates the
+    coarse solution: Python and numpy with PETSc object creation).  Inside ``SNESSolve``
+    (all solves of the run: grid sequencing solves on the 2h lattice first) the disjoint
+    parts measured so with PETSc 3.18 (the preconditioner set-up is logged outside
+    ``KSPSolve``): function evaluations (the residual callback, line search included),
+    Jacobian evaluations (the Jacobian callback, with the multigrid's coarse operators),
+    ``PCSetUp`` (factorisations, smoother set-up), ``KSPSolve`` (Krylov iterations) and the
+    rest (SNES vector work).  The numpy parts of the callbacks are the core's residual and
+    Jacobian-entry events (all levels).  Times are means over the ranks; shares are of the
+    wall time.
+    """
+    def g(k):
+        v = r.get(k)
+        return float(v) if isinstance(v, (int, float)) and not isinstance(v, bool) else math.nan
+
+    def total(*keys):
+        return sum(v for v in map(g, keys) if np.isfinite(v))
+
+    wall, snes = g("wall_s"), g("ev_SNESSolve_s")
+    res_py = total("py_residual_fine_s", "py_residual_coarse_s")
+    jac_py = total("py_jacobian_values_fine_s", "py_jacobian_values_coarse_s")
+    fev, jev = g("ev_SNESFunctionEval_s"), g("ev_SNESJacobianEval_s")
+    ksp, pcsetup = g("ev_KSPSolve_s"), g("ev_PCSetUp_s")
+    other = snes - fev - jev - ksp - pcsetup
+    if other < -0.05 * snes:           # PCSetUp nested in KSPSolve (another PETSc version)
+        pcsetup, other = 0.0, snes - fev - jev - ksp
+    out = {"t_outside": wall - snes, "t_residual_py": res_py, "t_jacobian_py": jac_py,
+           "t_petsc_callbacks": (fev - res_py) + (jev - jac_py), "t_pcsetup": pcsetup,
+           "t_ksp": ksp, "t_other": other, "t_mg_update": g("py_mg_update_s"),
+           "t_snes": snes}
+    out["t_python"] = out["t_outside"] + res_py + jac_py
+    for k in ("outside", "residual_py", "jacobian_py", "petsc_callbacks", "pcsetup", "ksp",
+              "other", "mg_update", "python"):
+        out[f"share_{k}"] = out[f"t_{k}"] / wall if wall else math.nan
+    return out
 
 
 def _petsc_message(e: PETSc.Error) -> str:

@@ -11,6 +11,13 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
            "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMP_NUM_THREADS": "1"}
+COLLECTIVE_TESTS = ROOT / "tests" / "mpi"
+
+
+def pytest_ignore_collect(collection_path, config):
+    """tests/mpi holds collective tests for several ranks; test_collective.py runs them under
+    mpirun.  (Named on the command line, as mpirun's ranks do, the directory is collected.)"""
+    return True if collection_path == COLLECTIVE_TESTS else None
 
 
 def scene_text(width=10.0, depth=5.0, spacing=0.5, lateral="open", surface="traction",

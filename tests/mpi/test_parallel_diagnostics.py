@@ -1,0 +1,79 @@
+"""The checks of a solution on a split lattice (fcm_petsc.diagnostics) against the same
+numbers computed serially, with numpy, from the gathered field."""
+import numpy as np
+import pytest
+
+from collective import MPI_COMM, owned_part, split_lattice
+from fcm_petsc import geometry, model
+from fcm_petsc.diagnostics import NEGATIVE_TOLERANCE, check
+
+SHAPES = {"rows": (31, 12), "columns": (9, 41), "both": (20, 20)}
+BACKGROUND = model.family_background("A", 0.5)      # σ_xz,bg ≠ 0: its subtraction shows
+APPLIED = (0.3, 1.1)
+
+
+def field_with_minimum(lattice, node, k, value, seed=4):
+    """Densities in [0.5, 2] (the same on every rank) with ``value`` at chain ``k`` of
+    global node ``node`` = (j, i), the field's unique minimum."""
+    P = np.random.default_rng(seed).uniform(0.5, 2.0, (lattice.nz, lattice.nx, 6))
+    P[node + (k,)] = value
+    return P
+
+
+def serial_diagnostics(lattice, P):
+    """What check() should find, from the whole field on one rank."""
+    x, z = geometry.node_coordinates(lattice.nz, lattice.nx, lattice.h)
+    node, k = divmod(int(np.nanargmin(P)), 6)
+    s, s_bg = model.stress(P), model.stress(BACKGROUND)
+    return dict(min_density=np.nanmin(P), min_location=(x.flat[node], z.flat[node], k),
+                max_density=np.nanmax(P),
+                row_force_z=lattice.h * (s["zz"] - s_bg["zz"]).sum(axis=1),
+                row_force_x=lattice.h * (s["xz"] - s_bg["xz"]).sum(axis=1))
+
+
+def last_ranks_node(lattice):
+    """A node in the middle of the last rank's block: the minimum is not on rank 0."""
+    b = MPI_COMM.allgather(lattice.block)[-1]
+    return ((b.ys + b.ye) // 2, (b.xs + b.xe) // 2)
+
+
+@pytest.mark.parametrize("value", [0.1, -0.2], ids=["positive", "negative"])
+def test_minimum_location_and_row_forces_equal_the_serial_ones(split, value):
+    L = split_lattice(split, SHAPES, spacing=0.5)
+    node = last_ranks_node(L)
+    P = field_with_minimum(L, node, 3, value)
+    d = check(L, owned_part(L, P), BACKGROUND, APPLIED)
+    want = serial_diagnostics(L, P)
+    assert d.finite and d.physical == (value > 0)
+    # min and max are values of the field, passed through unchanged
+    assert (d.min_density, d.max_density) == (want["min_density"], want["max_density"])
+    assert d.min_location == want["min_location"], (d.min_location, node)
+    # row sums over the ranks' pieces of a row, then the sum of the pieces: the order of
+    # the additions differs from numpy's: a few ulps of row forces up to 30 (measured 3.6e-15)
+    for name in ("row_force_z", "row_force_x"):
+        assert np.allclose(getattr(d, name), want[name], rtol=0, atol=1e-13), name
+    deviation = max(np.max(np.abs(want["row_force_z"] - APPLIED[1])),
+                    np.max(np.abs(want["row_force_x"] - APPLIED[0])))
+    assert d.force_balance_deviation == pytest.approx(deviation, abs=1e-13)
+
+
+def test_a_nan_on_one_rank_is_seen_by_all(split):
+    L = split_lattice(split, SHAPES, spacing=0.5)
+    node = last_ranks_node(L)
+    P = field_with_minimum(L, (0, 0), 2, 0.2)      # the minimum on rank 0 ...
+    P[node + (1,)] = np.nan                       # ... a NaN on the last rank
+    d = check(L, owned_part(L, P), BACKGROUND, APPLIED)
+    assert not d.finite and not d.physical
+    assert d.min_density == 0.2 and d.min_location == (0.0, 0.0, 2)
+    assert d.max_density == np.nanmax(P)
+
+
+def test_round_off_negatives_are_physical(split):
+    """A density of -½ NEGATIVE_TOLERANCE × max P is round-off, not a negative density."""
+    L = split_lattice(split, SHAPES, spacing=0.5)
+    node = last_ranks_node(L) + (0,)
+    P = field_with_minimum(L, node[:2], 0, 0.0)
+    P[node] = -0.5 * NEGATIVE_TOLERANCE * P.max()
+    assert check(L, owned_part(L, P), BACKGROUND, APPLIED).physical
+    P[node] = -2.0 * NEGATIVE_TOLERANCE * P.max()
+    assert not check(L, owned_part(L, P), BACKGROUND, APPLIED).physical

@@ -6,6 +6,8 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+import scipy.integrate
+import scipy.linalg   # the independent checks below: installed by make test, never skipped
 
 from fcm_petsc import exact
 from fcm_petsc.model import DIRECTIONS, family_background, source_jacobian, stress
@@ -58,9 +60,12 @@ def test_mode_satisfies_ode_and_bcs_isotropic(surface, kappa, depth, zmax):
     tv = np.array([1.0 + 0.3j, -0.7 + 0.2j])
     # sampled range shortened for large κ so that the 6th-order differences resolve the
     # oscillation (wavelength 2π√3/κ); tolerance 1e-8 is well above their truncation error
+    # (measured <= 1.1e-11)
     ode, alg, top, bottom = residuals(kappa, depth, ISO, surface, tv, zmax=zmax)
     assert ode < 1e-8
-    assert alg < 1e-12   # algebraic elimination is exact up to round-off
+    assert alg < 1e-12   # algebraic elimination is exact up to round-off (measured 1e-15)
+    # the surface and bottom conditions are imposed by a well-conditioned solve (condition
+    # number < 120 here, see test_condition_numbers): round-off, measured 7e-15 and 5e-37
     assert top < 1e-12
     assert bottom < 1e-12
 
@@ -71,8 +76,10 @@ def test_mode_satisfies_ode_and_bcs_isotropic(surface, kappa, depth, zmax):
 def test_mode_satisfies_ode_and_bcs_anisotropic(name, surface, kappa, depth):
     tv = np.array([0.5, 0.25 - 0.4j])
     ode, alg, top, bottom = residuals(kappa, depth, BACKGROUNDS[name], surface, tv, n=2001)
-    assert ode < 1e-8
-    assert alg < 1e-12
+    assert ode < 1e-8     # truncation of the differences, as above (measured 1.7e-12)
+    assert alg < 1e-12    # round-off (measured 1.1e-15)
+    # round-off times the condition number of the boundary-value problem, which reaches
+    # 2.2e3 (B1.5, traction, κ = 0.7, depth 5): measured top 8.6e-14, bottom 0
     assert top < 1e-10
     assert bottom < 1e-10
 
@@ -83,7 +90,10 @@ def test_large_kappa_deep_slab_is_finite_and_decays():
         p = exact.mode_solution(300.0, z, ISO, 1.0, True, surface, (1.0, 1.0))
         assert np.all(np.isfinite(p))
         # large κ: each oblique chain decays along its characteristic at rate 3/(√3/2) = 2√3
+        # per unit depth: e^{-2√3·30} = 7e-46 at the bottom (measured 1.4e-45) ...
         assert np.abs(p[-1]).max() < 1e-40
+        # ... and e^{-2√3} = 0.031 at z = 1 (measured 0.031); the bound asks for at least
+        # half that rate, with 10 % for the modes' prefactors
         assert np.abs(p[2]).max() < np.exp(-2 * SQRT3 * 0.5) * 1.1 * np.abs(p[0]).max()
 
 
@@ -91,6 +101,8 @@ def test_kappa_zero_isotropic_is_linear_in_depth_along_stress_free_tangent_state
     A = source_jacobian(ISO, 1.0, True)
     D = 12.0
     z = np.linspace(0, D, 7)
+    # 1e-11 below: round-off of values up to |p| = 65 (the drift over depth 12) differenced
+    # over Δz = 2; measured <= 1.6e-12 (slopes), 1.5e-13 (A s, stress), 6.9e-13 (closed form)
     for tv in [(1.0, 0.0), (0.0, 1.0)]:
         p = exact.mode_solution(0.0, z, ISO, 1.0, True, "traction", tv).real
         slope = np.diff(p, axis=0) / np.diff(z)[:, None]
@@ -109,7 +121,6 @@ def test_kappa_zero_isotropic_is_linear_in_depth_along_stress_free_tangent_state
 def test_cross_check_solve_bvp():
     """One mode against scipy's collocation BVP solver on the full 6-chain system, with the
     horizontal chains eliminated independently at every z."""
-    integ = pytest.importorskip("scipy.integrate")
     kappa, D = 1.3, 4.0
     tv = np.array([0.8 - 0.1j, 0.3 + 0.5j])
     A = source_jacobian(ISO, 1.0, True)
@@ -135,27 +146,30 @@ def test_cross_check_solve_bvp():
         return np.concatenate([res.real, res.imag])
 
     z = np.linspace(0, D, 201)
-    sol = integ.solve_bvp(f, bc, z, np.zeros((8, z.size)), tol=1e-10, max_nodes=100000)
+    sol = scipy.integrate.solve_bvp(f, bc, z, np.zeros((8, z.size)), tol=1e-10, max_nodes=100000)
     assert sol.success
     ref = full(sol.sol(z)).T
     p = exact.mode_solution(kappa, z, ISO, 1.0, True, "traction", tv)
+    # solve_bvp's tol bounds the collocation residual, not the error: 1e-7 leaves a factor
+    # 1e3 for the conditioning of the BVP (condition number ~5 here); measured 1.7e-14
     assert np.abs(p - ref).max() < 1e-7 * np.abs(ref).max()
 
 
 def test_cross_check_expm_shooting():
     """κ = 0 and a small κ against plain shooting with scipy's expm (shallow slab)."""
-    lin = pytest.importorskip("scipy.linalg")
     D = 2.5
     A = source_jacobian(ISO, 1.0, True)
     for kappa in (0.0, 0.9):
         M = exact.ode_matrix(kappa, A)
         # unknown p_o(0); rows: top (inflow: p4, p5), bottom p1, p2 of expm(M D) p_o(0)
-        E = lin.expm(M * D)
+        E = scipy.linalg.expm(M * D)
         Bsys = np.vstack([np.eye(4)[2:], E[:2]])
         po0 = np.linalg.solve(Bsys, np.array([1.0, 2.0, 0, 0], dtype=complex))
         z = np.linspace(0, D, 11)
-        ref = np.array([lin.expm(M * zz) @ po0 for zz in z])
+        ref = np.array([scipy.linalg.expm(M * zz) @ po0 for zz in z])
         p = exact.mode_solution(kappa, z, ISO, 1.0, True, "inflow", (1.0, 2.0))
+        # two exact methods, a shallow slab (expm of norm < 10): round-off of |p| <= 2,
+        # measured 2.3e-14
         np.testing.assert_allclose(p[:, [1, 2, 4, 5]], ref, atol=1e-11)
 
 
@@ -166,6 +180,8 @@ def test_linearity_in_loads_and_attribute_loads():
     x = np.linspace(0, 20, 41)[None, :]
     z = np.array([0.0, 1.0, 6.0])[:, None]
     l1, l2 = (5.0, 1.0, 75.0, 0.8), (12.0, -0.4, 110.0, 1.5)
+    # 1e-13: round-off of Fourier sums of ~50 modes with |p| <= 2.4 (measured 4.7e-15); a
+    # load given as an object is the same arithmetic as the tuple, hence 1e-15 (measured 0)
     for surface in ("inflow", "traction"):
         r1 = exact.periodic_response(x, z, surface=surface, loads=[l1], **SLAB)
         r2 = exact.periodic_response(x, z, surface=surface, loads=[l2], **SLAB)
@@ -185,6 +201,7 @@ def test_normal_load_is_mirror_symmetric():
     xi = np.linspace(0, 9, 37)
     z = np.linspace(0, 6, 5)[:, None]
     mirror = [3, 2, 1, 0, 5, 4]            # reflection x → -x maps chain k to 3 - k (mod 6)
+    # the Fourier sums at mirrored points: round-off of |p| <= 1.9, measured 1.4e-14
     for surface in ("inflow", "traction"):
         kw = dict(surface=surface, loads=[(x0, 1.0, 90.0, 0.7)], **SLAB)
         right = exact.periodic_response(x0 + xi, z, **kw)
@@ -207,6 +224,7 @@ def test_surface_data_reproduce_the_periodised_gaussian(surface):
                         exact.load_coefficients(F, a, surface)) for x0, F, a, s in loads)
     have = p[:, [4, 5]] if surface == "inflow" else np.stack(
         [stress(p)["zz"], stress(p)["xz"]], axis=1)
+    # the modes kept carry all but 1e-15 of each Gaussian (fourier_cutoff): measured 1.9e-15
     np.testing.assert_allclose(have, want, atol=1e-13)
 
 
@@ -225,6 +243,8 @@ def test_force_balance_traction():
     izz, ixz = period_integrals(p, W)
     fz = sum(F * math.sin(math.radians(a)) for _, F, a, _ in loads)
     fx = sum(F * math.cos(math.radians(a)) for _, F, a, _ in loads)
+    # the κ = 0 mode carries the force exactly: round-off of the 200-point mean of
+    # stresses up to ~2 (measured 2.1e-14)
     np.testing.assert_allclose(izz, fz, atol=1e-12)
     np.testing.assert_allclose(ixz, fx, atol=1e-12)
 
@@ -239,24 +259,29 @@ def test_inflow_transmitted_force_matches_model_md():
         p = exact.periodic_response(x[None, :], z, width=W, depth=D, background=ISO,
                                     surface="inflow", loads=[(5.0, 1.0, 90.0, 0.6)])
         izz, ixz = period_integrals(p, W)
+        # round-off of the period mean, as above (measured 3.9e-15)
         np.testing.assert_allclose(izz, 9 / (9 + 4 * SQRT3 * D), atol=1e-12)
         np.testing.assert_allclose(ixz, 0.0, atol=1e-12)
 
 
 def test_condition_numbers():
     cond = exact.bvp_condition_number
-    # inflow: uniformly well conditioned
+    # inflow: uniformly well conditioned (measured 1.0 .. 1.15)
     for k in (0.0, 0.1, 1.0, 100.0):
         assert cond(k, 30.0, ISO, 1.0, True, "inflow") < 2.0
     # traction, isotropic, κ = 0: well posed but the condition number grows linearly in depth
+    # (measured 38.5 at depth 10, 114 at 30: ratio 2.96 for a depth ratio of 3)
     c10, c30 = (cond(0.0, d, ISO, 1.0, True, "traction") for d in (10.0, 30.0))
     assert 10 < c10 < 100 and 2.5 < c30 / c10 < 3.5
-    assert cond(1.0, 30.0, ISO, 1.0, True, "traction") < 10
-    # traction, κ = 0, on the family B with q = 1.5: exponentially ill conditioned
+    assert cond(1.0, 30.0, ISO, 1.0, True, "traction") < 10      # κ > 0 decays: measured 4.9
+    # traction, κ = 0, on the family B with q = 1.5: exponentially ill conditioned (6e15)
     assert cond(0.0, 30.0, BACKGROUNDS["B1.5"], 1.0, True, "traction") > 1e12
 
 
 def test_fourier_cutoff_and_validation():
+    # the cutoff's definition: the modes beyond M carry < 1e-15 of the total (measured
+    # 4.1e-16), mode M itself more than 1e-16 of it (measured 1.5e-15), so M is not larger
+    # than needed
     M = exact.fourier_cutoff(20.0, 0.5)
     kap = 2 * math.pi * (M + 1) / 20.0
     total = 20.0 / (0.5 * math.sqrt(2 * math.pi))      # Σ_m exp(-κ_m² σ²/2) for W ≫ σ
@@ -279,4 +304,5 @@ def test_scattered_points_agree_with_grid_evaluation():
     scattered = exact.periodic_response(x, z, **kw)             # per-point summation path
     few = exact.periodic_response(x[:10], z[:10], **kw)          # unique-x × unique-z path
     assert scattered.shape == (300, 6)
+    # two summation orders of the same modes: round-off of |p| <= 0.7 (measured 5.6e-16)
     np.testing.assert_allclose(scattered[:10], few, atol=1e-13)

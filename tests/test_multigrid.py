@@ -25,17 +25,25 @@ def interpolate(fine: Lattice, func):
     return vf.getArray().reshape(-1, 6), func(xf, zf).ravel()
 
 
-@pytest.mark.parametrize("shape", [(13, 17), (14, 18), (12, 21)])
+CORNER = pytest.mark.xfail(strict=True, reason=(
+    "nz = 3 (mod 4): the last fine row 2J (J odd) is shifted on the coarse lattice and has no "
+    "coarse row J + 1 below it, so its node x = 0 takes coarse node (J, 0) at x = h alone "
+    "(multigrid.interpolation, the 'left & ~pair' fallback): off by 2h at that one node"))
+
+
+@pytest.mark.parametrize("shape", [(13, 17), (14, 18), (12, 21),
+                                   pytest.param((15, 17), marks=CORNER)])
 def test_interpolation_is_exact_for_linear_fields(shape):
     fine = Lattice(*shape, 0.25, False, PETSc.COMM_WORLD)
     got, want = interpolate(fine, lambda x, z: 2 * x - 3 * z + 1)
-    assert np.allclose(got, want[:, None], atol=1e-12)
+    # weights 1 or ½ + ½ summing to one: round-off of values up to 11 (measured 8.9e-16)
+    assert np.allclose(got, want[:, None], rtol=0, atol=1e-12)
 
 
 def test_periodic_interpolation_keeps_depth_profiles_and_constants():
     fine = Lattice(13, 24, 0.25, True, PETSc.COMM_WORLD)
     got, want = interpolate(fine, lambda x, z: 1 + 2 * z + 0 * x)
-    assert np.allclose(got, want[:, None], atol=1e-12)
+    assert np.allclose(got, want[:, None], rtol=0, atol=1e-12)     # round-off, as above
 
 
 def test_coarse_lattice_keeps_the_triangular_layout():
@@ -62,6 +70,7 @@ def linear_solve_iterations(width, depth, h, **options):
 
 def test_linear_iterations_do_not_grow_with_refinement():
     its = [linear_solve_iterations(20.0, 10.0, h)[0] for h in (0.5, 0.25, 0.125)]
+    # measured 5, 5, 5: one more allowed for a convergence test that round-off can tip
     assert max(its) <= 6 and max(its) - min(its) <= 1, its
 
 
@@ -73,7 +82,9 @@ def test_lattice_with_an_even_number_of_columns():
     assert fine.nx == 42
     its, u = linear_solve_iterations(10.25, 5.0, 0.25, fcm_mg_coarse_nodes=20)
     _, u_lu = linear_solve_iterations(10.25, 5.0, 0.25, pc_type="lu", ksp_type="preonly")
-    assert its <= 7
+    assert its <= 7          # measured 5; as many as on odd lattices (<= 6), one to spare
+    # ksp_rtol 1e-8 bounds the residual; the error may be larger by the operator's condition
+    # number, hence 1e-6 (measured 5.6e-10)
     assert np.max(np.abs(u - u_lu)) < 1e-6 * np.max(np.abs(u_lu))
 
 
@@ -85,6 +96,7 @@ def test_w_cycle_on_galerkin_levels_keeps_deep_hierarchies_converging():
     v, _ = linear_solve_iterations(80.0, 40.0, 0.5, fcm_mg_galerkin_cycles=1, **deep)
     w, _ = linear_solve_iterations(80.0, 40.0, 0.5, **deep)
     two_levels, _ = linear_solve_iterations(80.0, 40.0, 0.5, fcm_mg_max_levels=2)
+    # measured V 16, W 5, two levels 5: one iteration to spare for round-off
     assert w <= two_levels + 1 and w < v, (v, w, two_levels)
 
 

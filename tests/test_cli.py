@@ -28,7 +28,8 @@ def test_converged_run_writes_complete_files(write_scene, tmp_path):
         P = f["P"][...]
         szz = f["stress/zz"][...]
     n = f_directions()
-    assert np.allclose(szz, P @ (n[:, 1] ** 2))
+    # σ_zz = Σ_k P_k n_kz²: the same six-term sum, round-off only (measured 0)
+    assert np.allclose(szz, P @ (n[:, 1] ** 2), rtol=1e-14, atol=0)
     summary = json.loads((tmp_path / "out.json").read_text())
     assert summary["converged"] and summary["unknowns"] == P.size
     assert not list(tmp_path.glob(".*partial*"))
@@ -39,14 +40,17 @@ def f_directions():
     return DIRECTIONS
 
 
-@pytest.mark.parametrize("effects, linearize", [(("splitting", "merging"), True),
-                                                (("splitting",), False)])
-def test_linear_scene_is_one_linear_solve(write_scene, tmp_path, effects, linearize):
+@pytest.mark.parametrize("effects, linearize, status", [
+    (("splitting", "merging"), True, 0),
+    # splitting alone around the zero background has no non-negative steady state (see
+    # test_negative_densities_exit_3_and_keep_the_file_marked): exit 3, the file kept
+    (("splitting",), False, 3)])
+def test_linear_scene_is_one_linear_solve(write_scene, tmp_path, effects, linearize, status):
     bg = "[0, 0, 0, 0, 0, 0]" if effects == ("splitting",) else None
     scene = write_scene(effects=effects, linearize=linearize, background=bg,
                         width=4.0, depth=1.0, loads=((2.0, 0.01, 90.0, 0.5),))
     r = fcm_run([scene, "-o", tmp_path / "lin.h5"])
-    assert r.returncode in (0, 3), r.stderr
+    assert r.returncode == status, r.stderr
     assert "one linear solve" in r.stdout
     with h5py.File(tmp_path / "lin.h5") as f:
         g = f["solver"].attrs
@@ -93,7 +97,7 @@ def test_negative_densities_exit_3_and_keep_the_file_marked(write_scene, tmp_pat
     with h5py.File(tmp_path / "neg.h5") as f:
         assert not f["solver"].attrs["physical"]
         assert f["solver"].attrs["min_density"] < 0
-        assert f["P"][...].min() == pytest.approx(f["solver"].attrs["min_density"])
+        assert f["P"][...].min() == f["solver"].attrs["min_density"]    # one of its values
 
 
 def test_unused_option_is_named_and_the_run_goes_on(write_scene, tmp_path):
@@ -122,11 +126,12 @@ def test_xdmf_sidecar_opens_in_vtk_with_the_fields(write_scene, tmp_path):
         szz = f["stress/zz"][...]
     assert grid.GetNumberOfPoints() == x.size
     pd = grid.GetPointData()
+    # VTK reads the file's float64 datasets through the sidecar: the same numbers, bit for bit
     for k in range(6):
-        assert np.allclose(vtk_to_numpy(pd.GetArray(f"P{k}")), P[..., k].ravel())
-    assert np.allclose(vtk_to_numpy(pd.GetArray("stress_zz")), szz.ravel())
+        assert np.array_equal(vtk_to_numpy(pd.GetArray(f"P{k}")), P[..., k].ravel())
+    assert np.array_equal(vtk_to_numpy(pd.GetArray("stress_zz")), szz.ravel())
     pts = vtk_to_numpy(grid.GetPoints().GetData())
-    assert np.allclose(pts[:, 0], x.ravel())
+    assert np.array_equal(pts[:, 0], x.ravel())
 
 
 def test_own_arguments_and_petsc_options_are_told_apart():

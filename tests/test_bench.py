@@ -80,7 +80,9 @@ def test_observed_orders_against_the_exact_solution(quick_out):
     # and rising as h falls.
     o = orders("first-order")
     assert 0.7 <= o[-1] <= 1.2 and o[-1] > o[0], o
-    # the positive scheme equals the trapezoidal one where h × loss rate <= 2 (all of it here)
+    # the positive scheme equals the trapezoidal one where h × loss rate <= 2 (all of it here):
+    # the same equations, so their errors differ by the linear solver's tolerance (1e-12)
+    # only, far below 1e-6 of the orders
     assert orders("positive") == pytest.approx(orders("second-order"), rel=1e-6)
 
 
@@ -136,6 +138,7 @@ def test_off_node_sampling_is_exact_for_cubics():
     f = lambda x, z: 1 + x - 2 * x ** 2 + 0.3 * x ** 3 + z ** 3 - x * z
     pts = [(1.234, np.array([0.05, 1.0, 2.71, 5.6])), (2.0, np.array([3.3]))]
     for (zq, xq), v in zip(pts, analysis.sample(f(x, z), h, pts, periodic=False)):
+        # exact for cubics: round-off of values up to ~60 and of the interpolation weights
         assert np.allclose(v, f(xq, zq), rtol=1e-11, atol=1e-11)
 
 
@@ -143,6 +146,7 @@ def test_richardson_time_to_tolerance_and_fit():
     from fcm_petsc.bench import analysis
     exact = np.array([1.0, 2.0])
     coarse, fine = exact + 0.04, exact + 0.01                   # error ∝ h², ratio 4
+    # exact data below: round-off only, within allclose's and approx's default tolerances
     assert np.allclose(analysis.richardson([coarse], [fine])[0], exact)
     t, note = analysis.time_to_tolerance([1.0, 10.0], [1e-2, 1e-4], 1e-3)
     assert note == "" and t == pytest.approx(math.sqrt(10.0))

@@ -19,7 +19,9 @@ def test_upstream_node_is_one_spacing_back_along_the_chain(k):
     dj, di = geometry.upstream_offsets(k, j % 2)
     ux, uz = x[j + dj, i + di], z[j + dj, i + di]
     n = model.DIRECTIONS[k]
-    assert np.allclose(ux, x[j, i] - h * n[0]) and np.allclose(uz, z[j, i] - h * n[1])
+    # coordinates up to 4: round-off only (measured 4.4e-16)
+    assert np.allclose(ux, x[j, i] - h * n[0], rtol=0, atol=1e-13)
+    assert np.allclose(uz, z[j, i] - h * n[1], rtol=0, atol=1e-13)
 
 
 def test_lattice_interpolation_of_a_row_slab_with_six_chains_is_exact_for_affine_fields():
@@ -32,7 +34,8 @@ def test_lattice_interpolation_of_a_row_slab_with_six_chains_is_exact_for_affine
     pz = rng.uniform(3, 6, 40) * h * geometry.ROW_FACTOR
     got = geometry.lattice_interpolate(field[rows], px, pz, h, False, first_row=3)
     want = np.stack([2 * px - 3 * pz + k for k in range(6)], axis=-1)
-    assert np.allclose(got, want)
+    # barycentric weights summing to one: round-off of values up to 10 (measured 1.8e-15)
+    assert np.allclose(got, want, rtol=0, atol=1e-12)
     outside = geometry.lattice_interpolate(field[rows], np.array([1.0]), np.array([0.0]), h, False,
                                            first_row=3)
     assert np.isnan(outside).all()

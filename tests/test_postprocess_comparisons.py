@@ -90,7 +90,7 @@ def test_layer_bases_are_the_bottom_rows_in_order_of_depth(tmp_path):
                           width=40.0, depth=depth))
     series = layer_bases(layers)
     bottoms = sorted(o.bottom for o in layers)
-    np.testing.assert_allclose(series.levels, bottoms)
+    np.testing.assert_allclose(series.levels, bottoms)     # the same row depths: round-off
     for bottom, stats in zip(bottoms, series.stats):
         # 0.5 %: linear interpolation of the half-max crossings at spacing h/2
         assert stats.fwhm == pytest.approx(FLAMANT_WIDTH_FACTOR * (bottom + 1.0), rel=5e-3)

@@ -80,7 +80,7 @@ def test_horizontal_response_between_rows_is_exact_for_affine_fields(tmp_path):
     profile = horizontal_response(out, 5.3)            # between rows 24 and 25
     # linear in x within rows, then linear in depth: exact for affine fields up to round-off
     np.testing.assert_allclose(profile.response, 0.1 * profile.coord + 0.2 * 5.3, atol=1e-12)
-    np.testing.assert_allclose(np.diff(profile.coord), H / 2)
+    np.testing.assert_allclose(np.diff(profile.coord), H / 2)        # round-off of a linspace
     assert profile.coord[0] == H / 2 and profile.coord[-1] == W   # range both rows cover
     with pytest.raises(ValueError, match="outside the lattice"):
         horizontal_response(out, D + 1.0)
@@ -135,6 +135,7 @@ def test_skewed_profile_has_the_sign_of_its_longer_tail(tmp_path, left, right):
 def test_shape_of_degenerate_profiles_is_nan_but_force_is_kept():
     coord = np.linspace(0.0, 4.0, 9)
     stats = profile_stats(coord, -np.ones(9))
+    # the trapezoid of a constant is exact: round-off only
     assert math.isnan(stats.peak) and math.isnan(stats.fwhm) and stats.force == pytest.approx(-4.0)
     stats = profile_stats(coord, np.exp(-coord))       # never falls to half on the left
     # 5 %: a linear chord between samples 0.5 apart on exp(-x) crosses half near log 2 = 0.693
@@ -143,6 +144,7 @@ def test_shape_of_degenerate_profiles_is_nan_but_force_is_kept():
 
 def test_fit_line_ignores_missing_points():
     fit = fit_line([0.0, 1.0, 2.0, 3.0], [1.0, 3.0, float("nan"), 7.0])
+    # points on a line: least squares recovers it to round-off
     assert (fit.slope, fit.intercept, fit.r2, fit.points) == pytest.approx((2.0, 1.0, 1.0, 3))
     assert math.isnan(fit_line([1.0], [2.0]).slope)
 
@@ -154,7 +156,8 @@ def test_plane_normal_to_a_tilted_force(tmp_path, angle):
     for distance in (3.3, 6.7, 9.1):                 # plane centres off the nodes
         profile = force_plane_response(out, distance)
         fx, fz = load.direction
-        np.testing.assert_allclose((profile.x - X0) * fx + profile.z * fz, distance)  # on the plane
+        # on the plane, to round-off of the sample coordinates
+        np.testing.assert_allclose((profile.x - X0) * fx + profile.z * fz, distance)
         np.testing.assert_allclose(profile.x - X0 - distance * fx, profile.coord * fz,
                                    atol=1e-12)                # geometry: round-off only
         model = shape(profile)
@@ -186,6 +189,7 @@ def test_force_balance_equals_the_known_row_integrals(tmp_path):
                 background=family_background("A", 2.0))
     balance = force_balance(out)
     z = out.row_depths
+    # F sin α, F cos α computed twice: round-off
     assert (balance.applied_normal, balance.applied_shear) == pytest.approx((normal, shear))
     # Gaussians of σ >= 4h, > 7σ clear of the sides: h·Σ equals the integral to round-off
     np.testing.assert_allclose(balance.normal, normal * (1 - 0.01 * z), atol=1e-10)
@@ -220,7 +224,7 @@ def test_periodic_profile_wraps_and_carries_the_row_force(tmp_path):
     assert stats.position == pytest.approx(centre, abs=0.01)  # parabola through nodes h apart
     # a horizontal "force plane" through the seam covers one period, not the wrapped line twice
     plane = force_plane_response(out, depth, Load(centre, 1.0, 90.0, 0.0))
-    assert plane.coord[-1] - plane.coord[0] == pytest.approx(width)
+    assert plane.coord[-1] - plane.coord[0] == pytest.approx(width)      # round-off
     # samples off the nodes: trapezoid of the piecewise-linear row, error O(h²) of a σ = 4h Gaussian
     assert profile_stats(plane.coord, plane.response).force == pytest.approx(1.0, abs=1e-3)
 

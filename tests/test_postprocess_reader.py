@@ -21,8 +21,8 @@ def test_reads_a_good_file(good):
     assert (out.nz, out.nx) == (10, 21) == out.stress["zz"].shape
     assert out.P.shape == (10, 21, 6)
     assert out.loads == [LOAD]
-    assert out.bottom == pytest.approx(9 * 0.5 * np.sqrt(3) / 2)
-    # isotropic background P_k = 1: σ_xx = σ_zz = 3, σ_xz = 0 (docs/model.md)
+    assert out.bottom == pytest.approx(9 * 0.5 * np.sqrt(3) / 2)   # arithmetic: round-off
+    # isotropic background P_k = 1: σ_xx = σ_zz = 3, σ_xz = 0 (docs/model.md), to round-off
     assert out.background_stress == pytest.approx({"xx": 3.0, "xz": 0.0, "zz": 3.0})
     assert out.solver["converged"] and out.solver["residual_history"] == [1.0, 1e-12]
 

@@ -28,6 +28,8 @@ def test_repeated_solves_free_their_petsc_objects():
         solution.U.destroy()
         lattice.destroy()
         rss.append(resident_mb())
+    # the leak kept ~7 MB per solve, 35 MB over the five solves compared; measured now: no
+    # growth after the second solve (allocator pools settle there), so 6 MB is noise room
     assert rss[-1] - rss[2] < 6.0, [round(r, 1) for r in rss]
 
 

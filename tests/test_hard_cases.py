@@ -32,10 +32,17 @@ def outcome(write_scene, tmp_path, *args, nprocs=1, name="out", **scene):
     return r, attrs
 
 
+# Row forces are conserved by the scheme up to a row sum of the residual the solver leaves
+# (snes_atol 1e-12) and round-off; on the surface row the traction is imposed.  Measured on
+# these scenes: <= 3e-12 on every row of periodic slabs and on surface rows; the bounds
+# (1e-8 relative, 1e-9) leave three orders of magnitude.
+SURFACE_FORCE = 1e-9
+
+
 def assert_physical(r, a, force_z=None, force_x=0.0, tol=1e-8):
     assert r.returncode == 0, r.stderr
     assert a["converged"] and a["physical"] and a["finite"] and a["P"].min() >= 0.0
-    if force_z is not None:   # periodic slab: every row carries the applied force (round-off)
+    if force_z is not None:   # periodic slab: every row carries the applied force
         assert np.max(np.abs(a["row_force_z"] - force_z)) < tol * max(1.0, force_z)
         assert np.max(np.abs(a["row_force_x"] - force_x)) < tol * max(1.0, force_z)
 
@@ -91,8 +98,8 @@ def test_loads_at_the_ends_of_the_cone_and_near_walls(write_scene, tmp_path, x, 
     r, a = outcome(write_scene, tmp_path, loads=((x, 1.0, angle, 1.0),), **D)
     assert_physical(r, a)
     # the surface row carries exactly the applied force (traction); walls take some below
-    assert abs(a["row_force_x"][0] - np.cos(np.radians(angle))) < 1e-9
-    assert abs(a["row_force_z"][0] - np.sin(np.radians(angle))) < 1e-9
+    assert abs(a["row_force_x"][0] - np.cos(np.radians(angle))) < SURFACE_FORCE
+    assert abs(a["row_force_z"][0] - np.sin(np.radians(angle))) < SURFACE_FORCE
 
 
 @pytest.mark.parametrize("background", ['{family = "A", q = 0.5}', '{family = "B", q = 0.5}'])
@@ -122,6 +129,7 @@ def test_small_merge_weight(write_scene, tmp_path):
     r = fcm_run([tmp_path / "scene.toml", "-o", tmp_path / "phi.h5"])
     assert r.returncode == 0, r.stderr
     with h5py.File(tmp_path / "phi.h5") as f:
+        # the isotropic background 1/φ: round-off
         assert np.allclose(f.attrs["background"], 10.0) and f["P"][...].min() > 0
 
 
@@ -133,7 +141,7 @@ def test_zero_background_has_no_physical_state(write_scene, tmp_path, effects, s
                    loads=(NORMAL(size[0] / 2, 0.1),))
     assert r.returncode == 3
     assert "negative chain density" in r.stderr and "x =" in r.stderr and "z =" in r.stderr
-    assert not a["physical"] and a["P"].min() == pytest.approx(a["min_density"])
+    assert not a["physical"] and a["P"].min() == a["min_density"]    # one of its values
 
 
 @pytest.mark.parametrize("loads", [(NORMAL(9.5), NORMAL(10.5)),
@@ -144,7 +152,7 @@ def test_overlapping_and_many_loads(write_scene, tmp_path, loads):
     10 drifts into the ill-posed q > 1 side and continuation stalls at 70 %.)"""
     r, a = outcome(write_scene, tmp_path, loads=loads, **D)
     assert_physical(r, a)
-    assert abs(a["row_force_z"][0] - sum(f for _, f, _, _ in loads)) < 1e-9
+    assert abs(a["row_force_z"][0] - sum(f for _, f, _, _ in loads)) < SURFACE_FORCE
 
 
 @pytest.mark.mpi
@@ -155,4 +163,4 @@ def test_deep_domain_on_two_ranks(write_scene, tmp_path):
                    loads=(NORMAL(200.0),), nprocs=2)
     assert_physical(r, a)
     assert a["unknowns"] > 2_000_000
-    assert abs(a["row_force_z"][0] - 1.0) < 1e-9
+    assert abs(a["row_force_z"][0] - 1.0) < SURFACE_FORCE

@@ -3,9 +3,9 @@
 The lattice scheme is conservative: summing the residual of row j against n_k telescopes, so
 on an x-periodic slab h Σ_i (σ - σ_bg) over every row equals the applied force up to a row
 sum of the residual the solver leaves (snes_atol 1e-12, linear solves to 1e-12) and
-round-off: asserted at 1e-9 (measured <= 1e-13), far below any discretisation error.  With open sides the walls
-take force: the tangential load's σ_xx reaches them (a 1/x tail, as in elasticity) and
-∫σ_xz dx decays with depth.  That loss is a property of the finite domain, not of the scheme:
+round-off: asserted at 1e-9 (measured <= 1e-13), far below any discretisation error.  With
+open sides the walls take force: the tangential load's σ_xx reaches them (a 1/x tail, as in
+elasticity) and ∫σ_xz dx decays with depth.  That loss is a property of the finite domain, not of the scheme:
 it does not shrink under refinement but falls as the walls move away, which is asserted.
 """
 from types import SimpleNamespace

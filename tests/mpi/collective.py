@@ -4,6 +4,7 @@ assertions that fail on every rank at once.
 Every rank runs every test.  A plain ``assert`` that fails on one rank only would leave the
 others waiting in the next collective call; :func:`assert_on_every_rank` gathers the
 verdict first, so all ranks fail together and each names the ranks that failed and why.
+Plain asserts are kept for what every rank holds alike (reduced values, solver counts).
 """
 from __future__ import annotations
 
@@ -21,7 +22,8 @@ SIZE, RANK = COMM.getSize(), COMM.getRank()
 #: one 1 x n process grid), "columns" (bands of whole columns, n x 1) and, where the number
 #: of ranks factors, "both" (an m x n grid with m, n > 1, so a rank has neighbours in x, in z
 #: and across corners).
-SPLITS = ("rows", "columns") + (("both",) if SIZE >= 4 and any(SIZE % m == 0 for m in range(2, SIZE)) else ())
+COMPOSITE = any(SIZE % m == 0 for m in range(2, SIZE))
+SPLITS = ("rows", "columns") + (("both",) if COMPOSITE else ())
 
 
 def assert_on_every_rank(ok: bool, message: str = "") -> None:
@@ -29,6 +31,24 @@ def assert_on_every_rank(ok: bool, message: str = "") -> None:
     verdicts = MPI_COMM.allgather((bool(ok), message))
     failed = [f"rank {r}: {m}" for r, (good, m) in enumerate(verdicts) if not good]
     assert not failed, "; ".join(failed)
+
+
+def from_rank_zero(compute):
+    """``compute()`` on rank 0 alone (a one-rank solve, say), its result sent to every rank.
+
+    The other ranks wait; an exception on rank 0 fails the test on all of them.
+    """
+    result, error = None, None
+    if RANK == 0:
+        try:
+            result = compute()
+        except Exception as exc:        # re-raised below, after the others have heard
+            error = exc
+    result, message = MPI_COMM.bcast((result, None if error is None else repr(error)), root=0)
+    if error is not None:
+        raise error
+    assert message is None, f"rank 0: {message}"
+    return result
 
 
 def split_lattice(split: str, shapes: dict[str, tuple[int, int]], spacing: float = 0.25,

@@ -70,9 +70,10 @@ def test_jacobian_matches_finite_differences_and_one_rank(split, case):
     F_par = d.residual(L.to_local(X, Xl).copy())
     # Every residual entry is the same arithmetic on the same (ghost-copied) values: equal to
     # the last bit.  A product row sums its entries in another order where they straddle
-    # the diagonal and off-diagonal blocks of the parallel matrix: a few ulps of its terms.
-    assert_on_every_rank(np.array_equal(F_par, F_serial),
-                         f"residual differs from one rank's by {np.max(np.abs(F_par - F_serial)):.2e}")
+    # the diagonal and off-diagonal blocks of the parallel matrix: a few ulps of its terms
+    # (measured <= 5e-16 relative).
+    f_error = np.max(np.abs(F_par - F_serial))
+    assert_on_every_rank(f_error == 0.0, f"residual differs from one rank's by {f_error:.2e}")
     jd_error = np.max(np.abs(Jd - Jd_serial)) / max(1.0, np.max(np.abs(Jd_serial)))
     assert_on_every_rank(jd_error < 1e-14, f"J dX differs from one rank's by {jd_error:.2e}")
     # the parallel matrix is preallocated exactly, with the one-rank pattern

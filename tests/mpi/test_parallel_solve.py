@@ -1,6 +1,7 @@
 """A nonlinear solve on a split lattice against the same solve on one rank, in one process.
 
-The one-rank solve runs on ``COMM_SELF`` on every rank.  The smoother is pointwise Jacobi
+The one-rank solve runs on ``COMM_SELF`` on rank 0, which sends its statistics and field to
+the others.  The smoother is pointwise Jacobi
 (``mg_levels_pc_type jacobi``), so the preconditioner is the same operator however the
 lattice is split; with the default block-Jacobi ILU the smoother depends on the split and
 so may the counts (measured on a 41 x 33 lattice: 3 fine Newton steps on one rank, 4 on
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from collective import gather_blocks, serial_twin, split_lattice
+from collective import from_rank_zero, gather_blocks, serial_twin, split_lattice
 from fcm_petsc.problem import Problem
 from fcm_petsc.solver import solve
 
@@ -39,10 +40,15 @@ def test_same_newton_and_linear_iterations_as_on_one_rank(split):
     surface, periodic, angle, scheme = SCENES[split]
     L = split_lattice(split, SHAPES, periodic=periodic)
     par = solved(L, surface, angle, scheme)
-    ser = solved(serial_twin(L), surface, angle, scheme)
-    assert par.stats.multigrid == ser.stats.multigrid
-    assert len(par.stats.levels) == len(ser.stats.levels) == 2      # grid sequencing once
-    for p, s in zip(par.stats.levels, ser.stats.levels):
+
+    def one_rank():
+        solution = solved(serial_twin(L), surface, angle, scheme)
+        return solution.stats, solution.densities()
+
+    ser, P_serial = from_rank_zero(one_rank)
+    assert par.stats.multigrid == ser.multigrid
+    assert len(par.stats.levels) == len(ser.levels) == 2      # grid sequencing once
+    for p, s in zip(par.stats.levels, ser.levels):
         assert p.converged and s.converged
         assert p.newton_iterations >= 2       # nonlinear: more than one Newton step
         assert (p.newton_iterations, p.linear_iterations_per_step) == \
@@ -54,4 +60,4 @@ def test_same_newton_and_linear_iterations_as_on_one_rank(split):
     # the same iterates give the same field up to round-off (measured <= 1.9e-15 relative;
     # far below the solver tolerance, so a parallel mistake cannot hide in it)
     P = gather_blocks(L, par.densities())
-    assert np.max(np.abs(P - ser.densities())) < 1e-12 * np.max(np.abs(P))
+    assert np.max(np.abs(P - P_serial)) < 1e-12 * np.max(np.abs(P))

@@ -1,6 +1,6 @@
 """Read and check one solver output file (HDF5, schema 1), serially.
 
-Layout (``docs/model.md``): datasets ``P`` (nz, nx, 6), ``x``, ``z``, ``stress/xx``, ``stress/xz``,
+Layout (``docs/output.md``): datasets ``P`` (nz, nx, 6), ``x``, ``z``, ``stress/xx``, ``stress/xz``,
 ``stress/zz`` (nz, nx); root attributes ``schema_version``, ``complete``, ``scene`` (TOML text with
 every default filled in), ``background`` (6,), ``directions`` (6, 2), ``spacing``, ``nx``, ``nz`` and
 provenance; group ``solver`` with its attributes and dataset ``residual_history``.  Lengths are in

@@ -231,7 +231,7 @@ def test_force_balance_traction():
 
 def test_inflow_transmitted_force_matches_model_md():
     """Inflow: the period integrals are conserved with depth and equal F·9/(9 + 4√3 D)
-    for a normal load on the isotropic background (model.md)."""
+    for a normal load on the isotropic background (docs/model.md)."""
     W = 20.0
     x = np.arange(100) * W / 100
     for D in (1.0, 10.0, 30.0):

@@ -37,7 +37,7 @@ setup: $(VENV)/.installed
 
 system: $(VENV)/.system
 
-# The PETSc/MPI/HDF5 stack from Debian (see ../shared/docs/environment.md): seconds, no build.
+# The PETSc/MPI/HDF5 stack from Debian's packages (docs/install.md): seconds, no build.
 $(VENV)/.system:
 	@if ! dpkg -s $(DEBIAN_PACKAGES) >/dev/null 2>&1; then \
 	  echo "installing the Debian PETSc/MPI/HDF5 stack"; \

@@ -19,12 +19,13 @@
 #   FCM_SETUP     a shell snippet run before the solve ("module load petsc py-h5py", "source
 #                 ~/venvs/fcm/bin/activate", ...)
 #   FCM_OVERWRITE set to 1 to replace an existing OUT.h5 (default: fcm-run refuses, exit 2)
-# Exit status: fcm-run's (0 ok, 2 bad scene/usage, 3 negative densities (file kept), 4 not
-# converged, 5 output error), so a dependent job (--dependency=afterok:ID) runs only after a
-# physical, converged solve.
+# Exit status: fcm-run's (0 ok, 2 bad scene/usage, 3 unphysical: a negative or non-finite
+# density (file kept with physical = false), 4 not converged, 5 output error; docs/options.md),
+# so a dependent job (--dependency=afterok:ID) runs only after a physical, converged solve.
 #
-# Memory: about 4 kB per lattice node in total (6 unknowns per node); fcm-run refuses a scene
-# that will not fit.  PETSc is memory-bandwidth bound: choose ranks per node by measurement
+# Memory: about 16 KiB per lattice node in total over all ranks (BYTES_PER_NODE in
+# fcm_petsc/scene.py; 6 unknowns per node); fcm-run refuses a scene that will not fit in the
+# memory of the nodes it runs on.  More in docs/cluster.md.  PETSc is memory-bandwidth bound: choose ranks per node by measurement
 # (PETSc's `make streams`), often fewer than the cores.
 #
 #SBATCH --job-name=fcm

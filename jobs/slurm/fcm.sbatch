@@ -19,8 +19,8 @@
 #   FCM_SETUP     a shell snippet run before the solve ("module load petsc py-h5py", "source
 #                 ~/venvs/fcm/bin/activate", ...)
 #   FCM_OVERWRITE set to 1 to replace an existing OUT.h5 (default: fcm-run refuses, exit 2)
-# Exit status: fcm-run's (docs/exit-codes.md: 0 only for a converged, physical solve), so a
-# dependent job (--dependency=afterok:ID) runs only after a physical, converged solve.
+# Exit status: fcm-run's (docs/exit-codes.md), so a dependent job (--dependency=afterok:ID)
+# runs only after a converged, physical solve (status 0).
 #
 # Memory: about 4 kB per lattice node in total (6 unknowns per node); fcm-run refuses a scene
 # that will not fit.  PETSc is memory-bandwidth bound: choose ranks per node by measurement

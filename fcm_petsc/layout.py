@@ -168,6 +168,14 @@ class SolverAttributes:
     force_balance_deviation: float = _item(
         "float64", "largest |row force − applied force| over the rows, either component")
     multigrid: str = _item("string", "the multigrid hierarchy, one line per level")
+    levels: int = _item("int64", "lattices solved on: the grid-sequencing ones and the fine one",
+                        default=1)
+    newton_iterations_all_levels: int = _item("int64", "Newton steps on every lattice",
+                                              default=0)
+    linear_iterations_all_levels: int = _item("int64", "Krylov iterations on every lattice",
+                                              default=0)
+    wall_seconds: float = _item("float64", "wall time of the whole solve, every lattice of the "
+                                "grid sequencing included (s)", default=0.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -182,6 +190,18 @@ class SolverSeries:
                                     "h Σ_i (σ_zz − σ_zz,bg)", ("nz",))
     row_force_x: np.ndarray = _item("float64", "shear force through each row, "
                                     "h Σ_i (σ_xz − σ_xz,bg)", ("nz",))
+    level_unknowns: np.ndarray = _item("int64", "unknowns of each lattice solved on, coarsest "
+                                       "first, the fine one last", ("n",),
+                                       default_factory=lambda: np.zeros(0, dtype=np.int64))
+    level_newton_iterations: np.ndarray = _item(
+        "int64", "Newton steps on each lattice, as `level_unknowns`", ("n",),
+        default_factory=lambda: np.zeros(0, dtype=np.int64))
+    level_linear_iterations: np.ndarray = _item(
+        "int64", "Krylov iterations on each lattice, as `level_unknowns`", ("n",),
+        default_factory=lambda: np.zeros(0, dtype=np.int64))
+    level_seconds: np.ndarray = _item(
+        "float64", "wall time of each lattice's own set-up and solve (s), as `level_unknowns`",
+        ("n",), default_factory=lambda: np.zeros(0))
 
 
 ROOT = entries(RootAttributes) + WRITER_ATTRIBUTES

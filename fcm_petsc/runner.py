@@ -115,11 +115,15 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
           _solver_attributes(stats, diag),
           SolverSeries(residual_history=stats.residual_history,
                        linear_iterations_per_step=stats.linear_iterations_per_step,
-                       row_force_z=diag.row_force_z, row_force_x=diag.row_force_x))
+                       row_force_z=diag.row_force_z, row_force_x=diag.row_force_x,
+                       level_unknowns=[s.unknowns for s in stats.levels],
+                       level_newton_iterations=[s.newton_iterations for s in stats.levels],
+                       level_linear_iterations=[s.linear_iterations for s in stats.levels],
+                       level_seconds=[s.own_seconds for s in stats.levels]))
     log(f"{'converged' if stats.converged else 'not converged'} ({stats.reason}): "
         f"{stats.newton_iterations} Newton steps, {stats.linear_iterations} linear iterations, "
         f"{lattice.unknowns:,} unknowns, setup {stats.setup_seconds:.2f} s, solve "
-        f"{stats.solve_seconds:.2f} s, min density {diag.min_density:.4g}, force balance "
+        f"{stats.solve_seconds:.2f} s on the fine lattice; {_all_levels(stats)}; min density {diag.min_density:.4g}, force balance "
         f"deviation {diag.force_balance_deviation:.2e}, wrote {path}")
     return RunResult(scene, path, stats, diag)
 
@@ -166,7 +170,19 @@ def _solver_attributes(stats: SolveStats, diag: Diagnostics) -> SolverAttributes
         max_density=diag.max_density,
         force_balance_deviation=diag.force_balance_deviation,
         multigrid=stats.multigrid,
+        levels=len(stats.levels),
+        newton_iterations_all_levels=stats.newton_iterations_all_levels,
+        linear_iterations_all_levels=stats.linear_iterations_all_levels,
+        wall_seconds=stats.wall_seconds,
     )
+
+
+def _all_levels(stats: SolveStats) -> str:
+    """The whole solve, every grid-sequencing lattice included, and the fine lattice's share."""
+    share = stats.own_seconds / stats.wall_seconds if stats.wall_seconds > 0 else float("nan")
+    return (f"all {len(stats.levels)} lattice(s): {stats.newton_iterations_all_levels} Newton "
+            f"steps, {stats.linear_iterations_all_levels} linear iterations, "
+            f"{stats.wall_seconds:.2f} s (fine lattice {100 * share:.0f} %)")
 
 
 def _available_memory() -> int:

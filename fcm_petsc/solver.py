@@ -112,6 +112,7 @@ class SolveStats:
     final_residual: float = float("nan")
     setup_seconds: float = 0.0
     solve_seconds: float = 0.0
+    wall_seconds: float = 0.0    # the whole solve() call, its grid-sequencing solves included
     unknowns: int = 0
     multigrid: str = ""
     unused_options: list[str] = field(default_factory=list)
@@ -132,6 +133,11 @@ class SolveStats:
     @property
     def linear_iterations_all_levels(self) -> int:
         return sum(s.linear_iterations for s in self.levels)
+
+    @property
+    def own_seconds(self) -> float:
+        """Set-up and solve of this level's own Newton solver (its coarser levels excluded)."""
+        return self.setup_seconds + self.solve_seconds
 
 
 @dataclass
@@ -161,6 +167,7 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
     with ``options_prefix``.  ``log`` and ``on_step``: as for :class:`NewtonSolver` (every
     solve of the grid sequencing gets them).
     """
+    started = time.perf_counter()
     with solver_options(scene_options, problem.linear) as defaults:
         coarser: list[SolveStats] = []
         if initial is None and not problem.linear:
@@ -173,6 +180,7 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
         unused = unused_options()
         solution.stats.options = options_in_force()
         solution.stats.unused_options = sorted(set(unused or []) - defaults)
+    solution.stats.wall_seconds = time.perf_counter() - started
     if not solution.stats.converged:
         s = solution.stats
         why = ("the linear solver failed there" if s.reason == "DIVERGED_LINEAR_SOLVE" else

@@ -20,6 +20,12 @@ from fcm_petsc import layout
 from postprocess import read_output
 from postprocess.synthetic import write_response
 
+#: What the layout gained since the schema-1 fixtures were written (optional entries, so the
+#: fixtures still read): the whole-solve record of every grid-sequencing lattice.
+ADDED_SINCE_FIXTURES = {"solver@levels", "solver@newton_iterations_all_levels",
+                        "solver@linear_iterations_all_levels", "solver@wall_seconds",
+                        "solver/level_unknowns", "solver/level_newton_iterations",
+                        "solver/level_linear_iterations", "solver/level_seconds"}
 #: Root attributes that say when, how and by what the file was made, not what it holds.
 PROVENANCE = {"created", "command_line", "git_commit", "initial_guess", "fcm_petsc_version",
               "petsc_version", "petsc4py_version", "mpi4py_version", "h5py_version",
@@ -62,14 +68,16 @@ def test_a_file_written_now_has_the_layout_of_one_written_before(name, tmp_path)
     assert r.returncode == 0, r.stderr
     old_path = DATA / f"{name}.h5"
     with h5py.File(old_path) as old, h5py.File(out) as new:
-        assert _tree(new) == _tree(old)
+        tree_new, tree_old = _tree(new), _tree(old)
+        assert tree_new.keys() - tree_old.keys() == ADDED_SINCE_FIXTURES
+        assert {k: tree_new[k] for k in tree_old} == tree_old
         for key in old.attrs.keys() - PROVENANCE - {"scene"}:
             assert np.array_equal(new.attrs[key], old.attrs[key]), key
         assert np.array_equal(new["x"], old["x"]) and np.array_equal(new["z"], old["z"])
     before, now = read_output(old_path), read_output(out)
     assert now.scene == before.scene
     assert now.provenance.keys() == before.provenance.keys()
-    assert now.solver.keys() == before.solver.keys()
+    assert now.solver.keys() >= before.solver.keys()
     # Both solves converged to |F| < 1e-12 on a lattice of 1000 unknowns whose Jacobian is well
     # conditioned (an M-matrix-like transport operator): solutions agree far below 1e-9.
     scale = np.max(np.abs(before.P))
@@ -80,9 +88,10 @@ def test_a_file_written_now_has_the_layout_of_one_written_before(name, tmp_path)
     assert side_new["xmf"].read_text() == side_old["xmf"].read_text()
     summary_old = json.loads(side_old["json"].read_text())
     summary_new = json.loads(side_new["json"].read_text())
-    assert list(summary_new) == list(summary_old)
-    assert {k: type(v) for k, v in summary_new.items()} == {k: type(v) for k, v in
-                                                            summary_old.items()}
+    added = {k.split("@")[1] for k in ADDED_SINCE_FIXTURES if "@" in k}
+    assert [k for k in summary_new if k not in added] == list(summary_old)
+    assert {k: type(summary_new[k]) for k in summary_old} == {k: type(v) for k, v in
+                                                             summary_old.items()}
 
 
 @pytest.mark.parametrize("name", FIXTURES)
@@ -91,11 +100,15 @@ def test_the_layout_tables_name_everything_fcm_run_writes(name):
         datasets: list[str] = []
         f.visititems(lambda path, obj: datasets.append(path)
                      if isinstance(obj, h5py.Dataset) else None)
-        assert sorted(datasets) == sorted(e.name for e in layout.DATASETS)
+        # the fixtures predate ADDED_SINCE_FIXTURES; everything else they hold is in the tables
+        added = {k.replace("@", "/").split("/")[-1] for k in ADDED_SINCE_FIXTURES}
+        assert sorted(datasets) == sorted(e.name for e in layout.DATASETS
+                                          if e.name.split("/")[-1] not in added)
         assert sorted(f.attrs) == sorted(e.name for e in layout.ROOT)
-        assert sorted(f[layout.SOLVER].attrs) == sorted(e.name for e in layout.SOLVER_ATTRIBUTES)
+        assert sorted(f[layout.SOLVER].attrs) == sorted(e.name for e in layout.SOLVER_ATTRIBUTES
+                                                        if e.name not in added)
         nz, nx = int(f.attrs["nz"]), int(f.attrs["nx"])
-        for e in layout.DATASETS:
+        for e in (e for e in layout.DATASETS if e.name in f):
             assert e.expected_shape(nz, nx) in (None, f[e.name].shape), e.name
             assert f[e.name].dtype == np.dtype(e.kind), e.name
 
@@ -103,7 +116,7 @@ def test_the_layout_tables_name_everything_fcm_run_writes(name):
 def test_synthetic_files_have_the_whole_layout(tmp_path):
     path = write_response(tmp_path / "s.h5", width=6.0, depth=3.0, spacing=0.5)
     with h5py.File(path) as synthetic, h5py.File(DATA / f"{FIXTURES[0]}.h5") as real:
-        assert _tree(synthetic).keys() == _tree(real).keys()
+        assert _tree(synthetic).keys() == _tree(real).keys() | ADDED_SINCE_FIXTURES
         header = layout.check(synthetic)
     assert (header.nz, header.nx) == (8, 13) and header.scene.model.linearize
 
@@ -139,3 +152,28 @@ def test_plain_gives_builtin_values():
     assert type(got["r"]["b"][0]) is int and type(got["flag"]) is bool
     assert layout.plain(value, strict_json=True)["1"] is None
     assert layout.plain([math.inf, -math.inf], strict_json=True) == [None, None]
+
+
+@pytest.mark.mpi
+def test_the_solver_record_accounts_for_every_lattice(write_scene, tmp_path):
+    """With grid sequencing (two coarser lattices), the all-level counts are the sums over the
+    per-lattice series, whose last entry is the fine lattice's own record."""
+    out = tmp_path / "gs.h5"
+    scene = write_scene(width=20.0, depth=10.0, spacing=0.25, loads=((10.0, 1.0, 90.0, 1.0),),
+                        solver={"fcm_grid_sequence": 2})
+    r = fcm_run([scene, "-o", out], nprocs=2)
+    assert r.returncode == 0, r.stderr
+    with h5py.File(out) as f:
+        g = f[layout.SOLVER]
+        unknowns, newton = g["level_unknowns"][()], g["level_newton_iterations"][()]
+        linear, seconds = g["level_linear_iterations"][()], g["level_seconds"][()]
+        assert int(g.attrs["levels"]) == len(unknowns) == 3
+        assert list(unknowns) == sorted(unknowns) and unknowns[-1] == g.attrs["unknowns"]
+        assert newton[-1] == g.attrs["newton_iterations"]
+        assert linear[-1] == g.attrs["linear_iterations"]
+        assert newton.sum() == g.attrs["newton_iterations_all_levels"]
+        assert linear.sum() == g.attrs["linear_iterations_all_levels"]
+        # the whole solve contains each lattice's own set-up and solve (plus the interpolation
+        # and clean-up between them): an accounting identity, not a timing
+        assert 0 < seconds.sum() <= g.attrs["wall_seconds"]
+    assert "all 3 lattice(s)" in r.stdout

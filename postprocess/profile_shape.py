@@ -62,7 +62,7 @@ def profile_stats(coord: np.ndarray, values: np.ndarray, stride: int = 1) -> Pro
     if f.size < 3 or not np.all(np.isfinite(f)) or np.max(f) <= 0:
         return ProfileStats(_NAN, _NAN, _NAN, _NAN, _NAN, _NAN, (_NAN, _NAN), force)
     m = int(np.argmax(f))
-    position, peak = _parabola_vertex(s, f, m, stride)
+    position, peak = parabola_vertex(s, f, m, stride)
     lo_x, hi_x = _crossings(s, f, m, 0.5 * peak)
     lo, hi = _window(f, m, SKEW_WINDOW_FRACTION * peak)
     return ProfileStats(peak=peak, position=position, fwhm=hi_x - lo_x, left=position - lo_x,
@@ -84,7 +84,9 @@ def fit_line(x: np.ndarray, y: np.ndarray) -> LineFit:
     return LineFit(float(slope), float(intercept), r2, int(x.size))
 
 
-def _parabola_vertex(s: np.ndarray, f: np.ndarray, m: int, stride: int) -> tuple[float, float]:
+def parabola_vertex(s: np.ndarray, f: np.ndarray, m: int, stride: int = 1) -> tuple[float, float]:
+    """Position and height of the vertex of the parabola through samples ``m − stride``, ``m``,
+    ``m + stride``; the sample itself when a neighbour is missing or the parabola is not concave."""
     if m < stride or m + stride >= f.size:
         return float(s[m]), float(f[m])
     three = [m - stride, m, m + stride]

@@ -17,7 +17,7 @@ export OMPI_MCA_rmaps_base_oversubscribe := 1
 export OMP_NUM_THREADS := 1
 MPIRUN ?= mpirun -n $(NP)
 
-.PHONY: run test setup system paper depth-study clean
+.PHONY: run test setup system paper depth-study double-peak clean
 run: setup
 	@mkdir -p runs
 	$(MPIRUN) $(VENV)/bin/fcm-run jobs/scenes/normal.toml -o runs/normal.h5 --overwrite
@@ -29,6 +29,11 @@ paper: setup
 # The depth-scaling study at laptop sizes (see jobs/depth_study --help for a cluster).
 depth-study: setup
 	$(PY) jobs/depth_study --np $(NP)
+
+# Socolar's double peak: peaks of the response against depth on families A and B, figures into
+# docs/figures, table in runs/double_peak (see docs/double-peak.md; jobs/double_peak --quick).
+double-peak: setup
+	$(PY) jobs/double_peak --np $(NP) --figures docs/figures
 
 test: setup $(VENV)/.test-tools
 	$(PY) -m pytest -q tests

@@ -24,13 +24,12 @@ from .planes import SAMPLES_PER_SPACING, Profile, horizontal_response
 from .profile_shape import parabola_vertex
 
 #: A local maximum is a peak when its prominence is at least this fraction of the profile's
-#: maximum.  Measured on the double-peak map (docs/double-peak.md, spacing 0.5 against 0.25 and
-#: domains doubled in width and depth), the profile's own uncertainties stay well below it: the
-#: linear solve is converged to 1e-12, the lattice's piecewise-linear interpolation adds no
-#: extrema, the change from spacing 0.5 to 0.25 is at most 0.3 % of the maximum, and the open
-#: side walls' bumps stay under 0.3 % of it within the depths analysed.  Any fraction that clears
-#: those would do; the count changes only where the dip between two bumps crosses it, so the
-#: depth where a bell splits depends on the fraction (docs/double-peak.md gives that sensitivity).
+#: maximum.  Why 1 %: a dip shallower than the profile's own error is not resolved, and on the
+#: double-peak map (docs/double-peak.md) halving the spacing from 0.5 changes the response by
+#: up to 1.2 % of its maximum (pointwise, z = 5-40); round-off and the linear solve (1e-12) are far
+#: below that and interpolation along a row adds no extrema.  The weakest real bump of the map, a
+#: faint lobe of the family-A response, stays under 0.4 % and is left out.  The depth where a
+#: bell splits depends on the fraction: by −3 to −8 % at 0.001 and +7 to +14 % at 0.05.
 PROMINENCE_FRACTION = 0.01
 
 

@@ -26,7 +26,7 @@ from .profile_shape import parabola_vertex
 #: A local maximum is a peak when its prominence is at least this fraction of the profile's
 #: maximum.  Why 1 %: a dip shallower than the profile's own error is not resolved, and on the
 #: double-peak map (docs/double-peak.md) halving the spacing from 0.5 changes the response by
-#: up to 1.2 % of its maximum (pointwise, z = 5-40); round-off and the linear solve (1e-12) are far
+#: up to 1.3 % of its maximum (pointwise, z = 5-40); round-off and the linear solve (1e-12) are far
 #: below that and interpolation along a row adds no extrema.  The weakest real bump of the map, a
 #: faint lobe of the family-A response, stays under 0.4 % and is left out.  The depth where a
 #: bell splits depends on the fraction: by −3 to −8 % at 0.001 and +7 to +14 % at 0.05.

@@ -41,6 +41,7 @@ import numpy as np
 
 from .model import DIRECTIONS, NDIR, is_uniform_solution, source_jacobian
 from .numerics import SURFACES
+from .problem import inflow_coefficient
 
 __all__ = [
     "HORIZONTAL",
@@ -54,7 +55,6 @@ __all__ = [
     "fourier_cutoff",
 ]
 
-SQRT3 = math.sqrt(3.0)
 #: Horizontal chains (n_kz = 0), eliminated algebraically.
 HORIZONTAL = (0, 3)
 #: Oblique chains, the unknowns of the 4 × 4 ODE (in this order).
@@ -267,8 +267,7 @@ def load_coefficients(force: float, angle_deg: float, surface: str) -> tuple[flo
     """
     a = math.radians(angle_deg)
     if surface == "inflow":
-        return (2 * force / 3 * (math.sin(a) - SQRT3 * math.cos(a)),
-                2 * force / 3 * (math.sin(a) + SQRT3 * math.cos(a)))
+        return inflow_coefficient(4, force, angle_deg), inflow_coefficient(5, force, angle_deg)
     if surface == "traction":
         return force * math.sin(a), force * math.cos(a)
     raise ValueError(f"surface must be one of {SURFACES}, got {surface!r}")

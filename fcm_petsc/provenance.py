@@ -1,4 +1,4 @@
-"""Where a result came from: the commit of the code that produced it."""
+"""Where a result came from and what it ran on: the commit of the code, the memory free."""
 from __future__ import annotations
 
 import subprocess
@@ -18,3 +18,15 @@ def git_commit() -> str:
         return "unknown"
     commit = out.stdout.strip()
     return (commit + ("-dirty" if dirty else "")) if out.returncode == 0 and commit else "unknown"
+
+
+def available_memory_bytes() -> int | None:
+    """Memory this machine can still give out (Linux ``MemAvailable``), or None if unknown."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return None

@@ -25,7 +25,7 @@ from .layout import RootAttributes, SolverAttributes, SolverSeries
 from .options import check_fcm_options
 from .output import check_writable, write
 from .problem import Problem
-from .provenance import git_commit
+from .provenance import available_memory_bytes, git_commit
 from .scene import Scene, estimate_memory_bytes, load_scene
 from .solver import SolveStats, solve
 
@@ -67,7 +67,7 @@ def check_memory(scene: Scene, comm: PETSc.Comm) -> None:
     node = mpi.Split_type(MPI.COMM_TYPE_SHARED)
     ranks_here = node.size
     node.Free()
-    available = _available_memory()
+    available = available_memory_bytes()
     if available and need_per_rank * ranks_here > available:
         nz, nx = scene.domain.shape
         raise ResourceError(
@@ -184,16 +184,6 @@ def _all_levels(stats: SolveStats) -> str:
             f"steps, {stats.linear_iterations_all_levels} linear iterations, "
             f"{stats.wall_seconds:.2f} s (fine lattice {100 * share:.0f} %)")
 
-
-def _available_memory() -> int:
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return 0
 
 
 __all__ = ["run", "RunResult", "OutputError", "SceneError"]

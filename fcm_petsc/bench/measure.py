@@ -108,17 +108,6 @@ def peak_memory_kb(reset_ok: bool) -> float:
     return float(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 
-def available_memory_bytes() -> float:
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return float(line.split()[1]) * 1024
-    except OSError:
-        pass
-    return float("nan")
-
-
 # -- PETSc log -----------------------------------------------------------------------------------
 _EVENT_OBJECTS: dict[str, Any] = {}
 #: The stages a run's solves log into: the current one (getPerfInfo's None), where the run's

@@ -13,7 +13,8 @@ from petsc4py import PETSc
 
 from .. import analysis
 from ..cases import SOLVERS, Plan
-from ..measure import Printer, Run, available_memory_bytes, run_case
+from ...provenance import available_memory_bytes
+from ..measure import Printer, Run, run_case
 from ..tables import write_csv, write_text
 
 #: Share of the available memory a run may be predicted to need before it is skipped.
@@ -101,7 +102,7 @@ def predicted_skip(b: Bench, previous: list[dict], n_new: int, after_failure: bo
                 f"> limit {b.time_limit:.0f} s")
     m_pred = (last["peak_rss_mb"] - last["base_rss_mb"]) * ratio ** p_m * 2 ** 20
     avail = available_memory_bytes()
-    if np.isfinite(avail) and m_pred > MEMORY_SHARE * avail:
+    if avail is not None and m_pred > MEMORY_SHARE * avail:
         return (f"skipped: predicted {m_pred / 2**30:.1f} GiB > {MEMORY_SHARE:.0%} of the "
                 f"{avail / 2**30:.1f} GiB available")
     return ""

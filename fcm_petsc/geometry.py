@@ -4,6 +4,11 @@ Row ``j = 0..nz-1`` lies at depth ``z_j = j·h·√3/2``; node ``i = 0..nx-1`` o
 ``x = (i + (j mod 2)/2)·h`` (odd rows shifted right by h/2).  ``nx = round(width/h) + 1`` for
 open sides and ``round(width/h)`` for periodic ones (period = width);
 ``nz = round(depth/(h·√3/2)) + 1``.  Every upstream point ``r - h n_k`` is a lattice node.
+
+With rigid side walls the walls stand on the even rows' first and last nodes (x = 0 and
+x = (nx-1)·h), and the last node of every odd row, h/2 past the right wall, is *inactive*
+(no point of the box): odd rows then span h/2 .. width - h/2 and the lattice is
+mirror-symmetric about width/2.
 """
 from __future__ import annotations
 
@@ -29,6 +34,26 @@ def node_coordinates(nz: int, nx: int, spacing: float,
     x = (i + 0.5 * (j % 2)) * spacing
     z = np.broadcast_to(j * spacing * ROW_FACTOR, x.shape)
     return np.ascontiguousarray(x, dtype=float), np.ascontiguousarray(z, dtype=float)
+
+
+def inactive(j: np.ndarray, i: np.ndarray, nx: int, side_walls: bool) -> np.ndarray:
+    """True at the inactive nodes ``(j, i)``: with side walls the last node of every odd row."""
+    return side_walls & (np.asarray(j) % 2 == 1) & (np.asarray(i) == nx - 1)
+
+
+def on_side_wall(j: np.ndarray, i: np.ndarray, nx: int, side_walls: bool) -> np.ndarray:
+    """True at the nodes ``(j, i)`` standing on a side wall: even rows' first and last."""
+    return side_walls & (np.asarray(j) % 2 == 0) & ((np.asarray(i) == 0) | (np.asarray(i) == nx - 1))
+
+
+def row_weights(j: np.ndarray, i: np.ndarray, nx: int, side_walls: bool) -> np.ndarray:
+    """Weight ``w`` of node ``(j, i)`` in a row sum ``h Σ_i w f`` over the domain's width.
+
+    1, except with side walls: ½ on a wall node (the trapezoidal rule; the box is half of
+    its 2·width-periodic mirror extension) and 0 at the inactive nodes.
+    """
+    return np.where(inactive(j, i, nx, side_walls), 0.0,
+                    np.where(on_side_wall(j, i, nx, side_walls), 0.5, 1.0))
 
 
 def upstream_offsets(k: int, row_parity: np.ndarray) -> tuple[int, np.ndarray]:

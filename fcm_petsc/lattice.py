@@ -35,12 +35,19 @@ class Lattice:
     """A triangular lattice of ``nz`` rows by ``nx`` nodes with spacing ``h``, distributed.
 
     ``ownership`` optionally fixes the DMDA ownership ranges ``(lx, ly)`` (used to keep a
-    multigrid hierarchy aligned across levels).
+    multigrid hierarchy aligned across levels).  ``side_walls`` puts rigid walls at x = 0
+    and x = (nx-1)·h, with the inactive nodes of :func:`geometry.inactive`;
+    ``bottom_wall`` a rigid bottom on the last row (the scheme reflects chains there, see
+    :mod:`fcm_petsc.assembly`).
     """
 
     def __init__(self, nz: int, nx: int, spacing: float, periodic: bool,
-                 comm: PETSc.Comm, ownership: tuple[list[int], list[int]] | None = None):
+                 comm: PETSc.Comm, ownership: tuple[list[int], list[int]] | None = None,
+                 *, side_walls: bool = False, bottom_wall: bool = False):
+        if periodic and side_walls:
+            raise ValueError("a lattice has periodic sides or side walls, not both")
         self.nz, self.nx, self.h, self.periodic = nz, nx, float(spacing), periodic
+        self.side_walls, self.bottom_wall = side_walls, bottom_wall
         btype = PETSc.DM.BoundaryType
         da = PETSc.DMDA().create(
             dim=2, dof=NDIR, sizes=(nx, nz),
@@ -64,18 +71,27 @@ class Lattice:
         self.rows, self.cols = J.ravel(), I.ravel()
         self.owned = self.local_index(self.rows, self.cols)
         parity = self.rows % 2
+        #: owned nodes outside the box (rows hold them fixed) and each node's row-sum weight
+        self.inactive = geometry.inactive(self.rows, self.cols, nx, side_walls)
+        self.row_weights = geometry.row_weights(self.rows, self.cols, nx, side_walls)
+        self.on_side_wall = geometry.on_side_wall(self.rows, self.cols, nx, side_walls)
         self.upstream = np.empty((NDIR, self.owned.size), dtype=np.int64)
+        #: chain k at an active node has its upstream node inside (interior), or enters
+        #: through a side (the top and the bottom take precedence at the corners)
         self.interior = np.empty((NDIR, self.owned.size), dtype=bool)
+        self.enters_side = np.empty((NDIR, self.owned.size), dtype=bool)
         for k in range(NDIR):
             dj, di = geometry.upstream_offsets(k, parity)
             uj, ui = self.rows + dj, self.cols + di
-            inside = (uj >= 0) & (uj < nz)
-            if not periodic:
-                inside &= (ui >= 0) & (ui < nx)
-            self.interior[k] = inside
-            self.upstream[k] = np.where(inside, self.local_index(uj, ui),
+            in_rows = (uj >= 0) & (uj < nz)
+            in_cols = np.ones_like(in_rows) if periodic else (ui >= 0) & (ui < nx)
+            in_cols &= ~geometry.inactive(uj, ui, nx, side_walls)
+            self.interior[k] = in_rows & in_cols & ~self.inactive
+            self.enters_side[k] = in_rows & ~in_cols & ~self.inactive
+            self.upstream[k] = np.where(self.interior[k], self.local_index(uj, ui),
                                         self.owned)
         self.surface = self.rows == 0
+        self.bottom = self.rows == nz - 1
 
     # -- indices -------------------------------------------------------------------------
     def local_index(self, j: np.ndarray, i: np.ndarray) -> np.ndarray:

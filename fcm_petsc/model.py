@@ -20,6 +20,11 @@ THETA = np.arange(NDIR) * np.pi / 3.0
 #: (6, 2) array of unit vectors (n_x, n_z), z pointing down.
 DIRECTIONS = np.stack([np.cos(THETA), -np.sin(THETA)], axis=1)
 DIRECTIONS[np.abs(DIRECTIONS) < 1e-15] = 0.0
+#: Mirror images of the chains, ``n_{MIRROR[k]}`` being ``n_k`` reflected: in a vertical wall
+#: (x → -x) n_k becomes n_{3-k} (0↔3, 1↔2, 4↔5), in the horizontal bottom (z → -z) n_{-k}
+#: (1↔5, 2↔4).  The source is equivariant: ``S(P[MIRROR])  = S(P)[MIRROR]``.
+MIRROR_X = np.array([3, 2, 1, 0, 5, 4])
+MIRROR_Z = np.array([0, 5, 4, 3, 2, 1])
 
 
 def _shift(P: np.ndarray, s: int) -> np.ndarray:
@@ -76,6 +81,12 @@ def family_background(family: str, q: float) -> np.ndarray:
     if family == "B":
         return np.array([1.0, q, q, 1.0, 1 / q, 1 / q], dtype=float)
     raise ValueError(f"unknown background family {family!r} (expected 'A' or 'B')")
+
+
+def is_mirror_symmetric(P: np.ndarray, mirror: np.ndarray, tol: float = 1e-9) -> bool:
+    """True when ``P`` equals its mirror image ``P[mirror]`` to ``tol`` relative to ``max(1, max P)``."""
+    P = np.asarray(P, dtype=float)
+    return bool(np.max(np.abs(P - P[mirror])) <= tol * max(1.0, float(np.max(np.abs(P)))))
 
 
 def is_uniform_solution(P: np.ndarray, merge_weight: float, merging: bool,

@@ -8,7 +8,26 @@ along each chain is exact and only the source is integrated, by the trapezoidal 
     F_k(r) = (U_k(r) - inflow_k) / h                               (enters through bottom / side)
     F_k(r) = (U_k(r) + γ U_m(r) - b_k(x)) / h                      (k = 4, 5 on the surface)
 
-(surface rows: see :mod:`fcm_petsc.problem`).  The scheme (scene key ``[numerics] scheme``)
+(surface rows: see :mod:`fcm_petsc.problem`).  Rigid frictionless walls reflect chains
+specularly, ``k → k'`` with ``k' = MIRROR_X[k]`` at a side wall and ``MIRROR_Z[k]`` at the
+bottom (:mod:`fcm_petsc.model`): the box is the fundamental domain of its mirror extension,
+and the rows are that extension's scheme restricted to the box.  On a wall node (the
+bottom row; the even rows' first and last nodes) a chain entering through the wall takes
+the value of its outgoing mirror image there,
+
+    F_k(r) = (U_k(r) - U_k'(r)) / h,
+
+which the extension's transport row implies once the node's state is mirror-symmetric.  At
+the odd rows' ends, h/2 from a side wall, chain 0 (3) enters from the mirror image of the
+node itself: the transport row with the upstream state ``G = U(r)[MIRROR_X]``,
+
+    F_k(r) = (U_k(r) - G_k) / h - θ S_k(U(r)) - (1 - θ) S_k(G).
+
+A surface node on a side wall gets the mirror-symmetric part of its data, ``b_4 = b_5 =
+(b_4 + b_5)/2`` (σ_xz = 0 there: the wall takes the corner's share of a shear load), and the
+loads are normalised with the row-sum weights of :func:`fcm_petsc.geometry.row_weights`.
+The inactive nodes past the right wall get inflow rows (unit diagonal); no other row reads
+them.  At a corner the surface and the bottom take precedence over a side.  The scheme (scene key ``[numerics] scheme``)
 fixes θ along each characteristic:
 
 * ``second-order``: θ = ½, the trapezoidal rule: second order, no cross-wind diffusion;
@@ -30,8 +49,9 @@ from dataclasses import replace
 import numpy as np
 from petsc4py import PETSc
 
+from . import geometry
 from .lattice import Lattice
-from .model import NDIR
+from .model import MIRROR_X, MIRROR_Z, NDIR
 from .problem import SURFACE_CHAINS, SURFACE_PARTNER, Problem
 from .scene import SCHEMES
 
@@ -45,16 +65,35 @@ class Discretisation:
         self.lattice, self.problem, self.scheme = lattice, problem, scheme
         L = lattice
         self.surface_rows = {k: np.flatnonzero(L.surface) for k in SURFACE_CHAINS}
-        inflow = {k: ~L.interior[k] for k in range(NDIR)}
-        for k in SURFACE_CHAINS:
-            inflow[k] &= ~L.surface
-        self.inflow_rows = {k: np.flatnonzero(inflow[k]) for k in range(NDIR)}
         self.interior_rows = {k: np.flatnonzero(L.interior[k]) for k in range(NDIR)}
+        #: (k, k', rows): wall rows F_k = (U_k - U_k') / h; {k: rows}: image rows
+        self.mirror_rows: list[tuple[int, int, np.ndarray]] = []
+        self.image_rows: dict[int, np.ndarray] = {}
+        inflow = {k: L.inactive.copy() for k in range(NDIR)}
+        for k in range(NDIR):
+            # through the top (k = 4, 5: surface rows) or the bottom (k = 1, 2)
+            ends = ~L.interior[k] & ~L.enters_side[k] & ~L.inactive & ~L.surface
+            if L.bottom_wall:
+                self.mirror_rows.append((k, MIRROR_Z[k], np.flatnonzero(ends)))
+            else:
+                inflow[k] |= ends
+            if L.side_walls:
+                wall = L.enters_side[k] & L.on_side_wall
+                self.mirror_rows.append((k, MIRROR_X[k], np.flatnonzero(wall)))
+                self.image_rows[k] = np.flatnonzero(L.enters_side[k] & ~wall)
+            else:
+                inflow[k] |= L.enters_side[k]
+        self.inflow_rows = {k: np.flatnonzero(inflow[k]) for k in range(NDIR)}
         x_surface = (np.arange(L.nx)) * L.h           # row 0 is unshifted
         period = L.nx * L.h if L.periodic else None
+        weights = geometry.row_weights(0, np.arange(L.nx), L.nx, L.side_walls)
+        loaded = problem.surface_rhs(x_surface, L.h, period, weights)
+        unloaded = replace(problem, loads=()).surface_rhs(x_surface, L.h, period, weights)
+        if L.side_walls:
+            for b in (loaded, unloaded):
+                b[4], b[5] = np.array(b[4], dtype=float), np.array(b[5], dtype=float)
+                b[4][[0, -1]] = b[5][[0, -1]] = 0.5 * (b[4][[0, -1]] + b[5][[0, -1]])
         cols = L.cols[L.surface]
-        loaded = problem.surface_rhs(x_surface, L.h, period)
-        unloaded = replace(problem, loads=()).surface_rhs(x_surface, L.h, period)
         self._rhs_unloaded = {k: unloaded[k][cols] for k in SURFACE_CHAINS}
         self._rhs_loads = {k: (loaded[k] - unloaded[k])[cols] for k in SURFACE_CHAINS}
         #: fraction of the scene's loads applied (load continuation steps it up to 1)
@@ -79,19 +118,33 @@ class Discretisation:
             rows = self.surface_rows[k]
             m = SURFACE_PARTNER[k]
             F[rows, k] = (U[own[rows], k] + gamma * U[own[rows], m] - self.surface_rhs(k)) / h
+        for k, m, rows in self.mirror_rows:
+            F[rows, k] = (U[own[rows], k] - U[own[rows], m]) / h
+        for k, rows in self.image_rows.items():
+            Ur = U[own[rows]]
+            G = Ur[:, MIRROR_X]
+            theta = self.theta(U, k, upstream=G)[0]
+            F[rows, k] = ((Ur[:, k] - G[:, k]) / h - theta * S[own[rows], k]
+                          - (1 - theta) * pb.source(G)[:, k])
         return F
 
     def surface_rhs(self, k: int) -> np.ndarray:
         """``b_k`` at this rank's surface nodes for the current load factor."""
         return self._rhs_unloaded[k] + self.load_factor * self._rhs_loads[k]
 
-    def theta(self, U: np.ndarray, k: int) -> tuple[np.ndarray | float, np.ndarray | float]:
-        """θ of chain ``k`` at every owned node, and ``∂θ/∂r`` (r the upstream loss rate)."""
+    def theta(self, U: np.ndarray, k: int, upstream: np.ndarray | None = None
+              ) -> tuple[np.ndarray | float, np.ndarray | float]:
+        """θ of chain ``k`` at every owned node, and ``∂θ/∂r`` (r the upstream loss rate).
+
+        ``upstream`` gives the upstream states instead (rows), for rows of those only.
+        """
         if self.scheme == "second-order":
             return 0.5, 0.0
         if self.scheme == "first-order":
             return 1.0, 0.0
-        hr = self.lattice.h * self.problem.loss_rate(U[self.lattice.upstream[k]], k)
+        if upstream is None:
+            upstream = U[self.lattice.upstream[k]]
+        hr = self.lattice.h * self.problem.loss_rate(upstream, k)
         limited = hr > 2.0
         theta = np.where(limited, 1.0 - 1.0 / np.where(limited, hr, 1.0), 0.5)
         dtheta_dr = np.where(limited, self.lattice.h / np.where(limited, hr, 1.0) ** 2, 0.0)
@@ -124,6 +177,17 @@ class Discretisation:
                 c.append(L.global_dof(own[r], SURFACE_PARTNER[k]))
             rows.append(L.global_dof(own[r], k))
             cols.append(_pad(np.stack(c, axis=1), width))
+        for k, m, r in self.mirror_rows:
+            rows.append(L.global_dof(own[r], k))
+            cols.append(_pad(L.global_dof(own[r][:, None], np.array([k, m])[None, :]), width))
+        self._image_columns = {}
+        for k, r in self.image_rows.items():
+            # S_k at the node and, through G = U[MIRROR_X], the mirrored upstream offsets
+            m = sorted({(k + o) % NDIR for o in offsets}
+                       | {int(MIRROR_X[(k + o) % NDIR]) for o in up_offsets})
+            self._image_columns[k] = np.array(m)
+            rows.append(L.global_dof(own[r], k))
+            cols.append(_pad(L.global_dof(own[r][:, None], np.array(m)[None, :]), width))
         self._rows = np.concatenate(rows).astype(PETSc.IntType)
         self._cols = np.concatenate(cols).astype(PETSc.IntType)
         self._offsets, self._up_offsets, self._width = offsets, up_offsets, width
@@ -163,6 +227,21 @@ class Discretisation:
             if pb.surface_coupling:
                 v.append(np.full(n, pb.surface_coupling / h))
             vals.append(_pad(np.stack(v, axis=1), width, 0.0))
+        for k, m, r in self.mirror_rows:
+            vals.append(_pad(np.tile([1.0 / h, -1.0 / h], (r.size, 1)), width, 0.0))
+        eye = np.eye(NDIR)
+        for k, r in self.image_rows.items():
+            Ur = U[own[r]]
+            G = Ur[:, MIRROR_X]
+            theta, dtheta_dr = (np.broadcast_to(t, r.shape)[:, None]
+                                for t in self.theta(U, k, upstream=G))
+            # dF_k/dU_m, with dG_j/dU_m = 1 for j = MIRROR_X[m]
+            dense = ((eye[k] - eye[MIRROR_X[k]]) / h - theta * A[own[r], k]
+                     - (1 - theta) * pb.source_jacobian(G)[:, k][:, MIRROR_X])
+            if S is not None:
+                dr = pb.loss_rate_jacobian(G, k)[:, MIRROR_X]
+                dense += (pb.source(G)[:, k:k + 1] - S[own[r], k:k + 1]) * dtheta_dr * dr
+            vals.append(_pad(dense[:, self._image_columns[k]], width, 0.0))
         return np.concatenate(vals)
 
     def assemble_jacobian(self, U: np.ndarray, A: PETSc.Mat) -> None:

@@ -29,12 +29,13 @@ SURFACE_PARTNER = {4: 1, 5: 2}
 
 
 def load_profile(x_surface: np.ndarray, spacing: float, x0: float, width: float,
-                 period: float | None) -> np.ndarray:
+                 period: float | None, weights: np.ndarray | None = None) -> np.ndarray:
     """Gaussian of standard deviation ``width`` at ``x0`` sampled on the surface nodes.
 
-    Scaled so that ``spacing · Σ g = 1`` (the discrete force is exactly the load's).
-    ``width = 0`` puts ``1/spacing`` on the nearest node.  With a ``period`` distances are
-    taken to the nearest image.
+    Scaled so that ``spacing · Σ w g = 1`` (the discrete force is exactly the load's), with
+    the nodes' row-sum ``weights`` w (default 1; ½ on side walls).  ``width = 0`` puts the
+    whole force on the nearest node.  With a ``period`` distances are taken to the nearest
+    image.
     """
     d = x_surface - x0
     if period is not None:
@@ -44,7 +45,7 @@ def load_profile(x_surface: np.ndarray, spacing: float, x0: float, width: float,
         g[np.argmin(np.abs(d))] = 1.0
     else:
         g = np.exp(-0.5 * (d / width) ** 2)
-    return g / (spacing * g.sum())
+    return g / (spacing * (g.sum() if weights is None else (weights * g).sum()))
 
 
 @dataclass(frozen=True)
@@ -123,11 +124,13 @@ class Problem:
         fz = sum(ld.force * math.sin(math.radians(ld.angle)) for ld in self.loads)
         return fx, fz
 
-    def surface_rhs(self, x_surface: np.ndarray, spacing: float,
-                    period: float | None) -> dict[int, np.ndarray]:
-        """``b_4, b_5`` at every surface node ``x_surface`` (the whole row, on every rank)."""
+    def surface_rhs(self, x_surface: np.ndarray, spacing: float, period: float | None,
+                    weights: np.ndarray | None = None) -> dict[int, np.ndarray]:
+        """``b_4, b_5`` at every surface node ``x_surface`` (the whole row, on every rank);
+        ``weights`` are the nodes' row-sum weights (see :func:`load_profile`)."""
         base = self.inflow_state
-        g = [load_profile(x_surface, spacing, ld.x, ld.width, period) for ld in self.loads]
+        g = [load_profile(x_surface, spacing, ld.x, ld.width, period, weights)
+             for ld in self.loads]
         if self.surface == "traction":
             s = model.stress(base)
             szz = s["zz"] + sum(ld.force * math.sin(math.radians(ld.angle)) * gi

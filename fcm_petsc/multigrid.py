@@ -24,7 +24,12 @@ fine node is the midpoint of exactly one coarse-lattice edge.  Hence
 
 Coarse lattices cover the fine one (a coarse lattice may reach up to one coarse spacing
 past the fine domain's right side and bottom), and their ownership ranges are derived from
-the fine ones so that each rank's interpolation stencil lies in its ghost region.
+the fine ones so that each rank's interpolation stencil lies in its ghost region.  Walls
+carry over: a coarse lattice has the fine one's side walls and bottom wall, at the fine
+positions when the fine lattice has an even number of spacings across (rows down), else
+one fine spacing further out.  An inactive fine node interpolates from an inactive coarse
+node only (weight 1), so that the inactive nodes' unit rows add nothing to ``R A P`` but
+their own diagonal, and no active fine node interpolates from an inactive coarse one.
 """
 from __future__ import annotations
 
@@ -49,7 +54,8 @@ def coarse_lattice(fine: Lattice, min_owned: int = 3) -> Lattice | None:
     lxc, lyc = _coarse_counts(lx, nx), _coarse_counts(ly, nz)
     if min(lxc) < min_owned or min(lyc) < min_owned or nx < 4 or nz < 3:
         return None
-    return Lattice(nz, nx, 2.0 * fine.h, fine.periodic, fine.da.getComm(), (lxc, lyc))
+    return Lattice(nz, nx, 2.0 * fine.h, fine.periodic, fine.da.getComm(), (lxc, lyc),
+                   side_walls=fine.side_walls, bottom_wall=fine.bottom_wall)
 
 
 def _coarse_counts(fine_counts: list[int], n_coarse: int) -> list[int]:
@@ -84,6 +90,19 @@ def interpolation(coarse: Lattice, fine: Lattice) -> PETSc.Mat:
         ja, ia = np.where(pair, J - 1, ja), np.where(left, 0, ia)
         jb, ib = np.where(pair, J + 1, jb), np.where(left, 0, ib)
         single = single | (left & ~pair)
+    if fine.side_walls:
+        # the right wall of a shifted coarse row: the right end of the edge is inactive, so
+        # average the wall nodes of the rows above and below, as at x = 0
+        right = even & (J % 2 == 1) & (ib == coarse.nx - 1)
+        pair = right & (J + 1 < coarse.nz)
+        ja, ia = np.where(pair, J - 1, ja), np.where(right, coarse.nx - 1, ia)
+        jb, ib = np.where(pair, J + 1, jb), np.where(right, coarse.nx - 1, ib)
+        single = single | (right & ~pair)
+        # inactive fine nodes (odd rows) from the inactive node of the odd coarse row beside
+        dead = fine.inactive
+        ja = np.where(dead, np.where(J % 2 == 1, J, J + 1), ja)
+        ia = np.where(dead, coarse.nx - 1, ia)
+        single = single | dead
     wa = np.where(single, 1.0, 0.5)
     wb = np.where(single, 0.0, 0.5)
     node_a = coarse.local_index(ja, ia)

@@ -1,7 +1,8 @@
 """Checks of a solution: finiteness, the minimum density, force balance row by row.
 
 Each function works on this rank's owned block and reduces over the communicator, so every
-rank gets the same answer.
+rank gets the same answer.  Inactive nodes (:func:`fcm_petsc.geometry.inactive`) are left
+out, whatever they hold; row sums use the lattice's row weights (½ on side walls).
 """
 from __future__ import annotations
 
@@ -25,8 +26,8 @@ class Diagnostics:
     min_location: tuple[float, float, int]  # x, z, chain k
     max_density: float
     physical: bool
-    row_force_z: np.ndarray          # h Σ_i (σ_zz - σ_zz,bg) per row, shape (nz,)
-    row_force_x: np.ndarray          # h Σ_i (σ_xz - σ_xz,bg) per row
+    row_force_z: np.ndarray          # h Σ_i w_i (σ_zz - σ_zz,bg) per row, shape (nz,)
+    row_force_x: np.ndarray          # h Σ_i w_i (σ_xz - σ_xz,bg) per row
     force_balance_deviation: float   # max over rows of |row force - applied force|
 
     def message(self) -> str:
@@ -39,13 +40,14 @@ def check(lattice: Lattice, P: np.ndarray, background: np.ndarray,
           applied: tuple[float, float]) -> Diagnostics:
     """Diagnostics of owned densities ``P`` ``(ny, nx, 6)``; ``applied = (F_x, F_z)``."""
     mpi = lattice.da.getComm().tompi4py()
-    finite = bool(mpi.allreduce(bool(np.isfinite(P).all()), op=MPI.LAND))
-    flat = P.reshape(-1, model.NDIR)
+    active = ~lattice.inactive
+    flat = P.reshape(-1, model.NDIR)[active]
+    finite = bool(mpi.allreduce(bool(np.isfinite(flat).all()), op=MPI.LAND))
     where = int(np.nanargmin(flat)) if flat.size and not np.isnan(flat).all() else 0
     local_min = float(flat.flat[where]) if flat.size else np.inf
-    x, z = lattice.owned_coordinates()
+    x, z = (c.ravel()[active] for c in lattice.owned_coordinates())
     node, k = divmod(where, model.NDIR)
-    loc = (float(x.flat[node]), float(z.flat[node]), int(k))
+    loc = (float(x[node]), float(z[node]), int(k)) if flat.size else (np.nan, np.nan, 0)
     all_min = mpi.allgather((local_min, loc))
     min_density, min_location = min(all_min, key=lambda t: t[0])
     max_density = float(mpi.allreduce(float(np.nanmax(flat)) if flat.size else -np.inf,
@@ -53,10 +55,11 @@ def check(lattice: Lattice, P: np.ndarray, background: np.ndarray,
     physical = finite and min_density >= -NEGATIVE_TOLERANCE * max(1.0, max_density)
 
     s, s_bg = model.stress(P), model.stress(background)
+    w = lattice.row_weights.reshape(lattice.block.shape)
     fz, fx = np.zeros(lattice.nz), np.zeros(lattice.nz)
     b = lattice.block
-    fz[b.ys:b.ye] = lattice.h * (s["zz"] - s_bg["zz"]).sum(axis=1)
-    fx[b.ys:b.ye] = lattice.h * (s["xz"] - s_bg["xz"]).sum(axis=1)
+    for f, c in ((fz, "zz"), (fx, "xz")):
+        f[b.ys:b.ye] = lattice.h * np.where(w > 0, w * (s[c] - s_bg[c]), 0.0).sum(axis=1)
     fz, fx = mpi.allreduce(fz), mpi.allreduce(fx)
     deviation = float(max(np.max(np.abs(fz - applied[1])), np.max(np.abs(fx - applied[0]))))
     return Diagnostics(finite, min_density, min_location, max_density, physical, fz, fx,

@@ -101,12 +101,14 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     initial = None if initial_guess is None else from_file(initial_guess, problem)
     log(f"fcm-petsc {__version__}: {scene.source}: {nz} x {nx} lattice, spacing "
         f"{scene.domain.spacing:g}, {6 * nz * nx:,} unknowns, {comm.getSize()} rank(s)")
-    lattice = Lattice(nz, nx, scene.domain.spacing, scene.domain.periodic, comm)
+    lattice = Lattice(nz, nx, scene.domain.spacing, scene.domain.periodic, comm,
+                      side_walls=scene.domain.side_walls, bottom_wall=scene.domain.bottom_wall)
     solution = solve(problem, lattice, scene.solver, initial=initial, log=log,
                      scheme=scene.numerics.scheme)
     stats = solution.stats
     log(stats.multigrid)
     P = solution.densities()
+    P[lattice.inactive.reshape(lattice.block.shape)] = np.nan    # no point of the box
     diag = check(lattice, P, problem.background, problem.applied_force())
     write(path, lattice, P, _root_attributes(scene, problem, lattice, stats.options, initial_guess),
           _solver_attributes(stats, diag),
@@ -135,6 +137,10 @@ def _root_attributes(scene: Scene, problem: Problem, lattice: Lattice,
         "spacing": lattice.h, "nx": lattice.nx, "nz": lattice.nz,
         "width": scene.domain.width, "depth": scene.domain.depth,
         "lateral": scene.domain.lateral, "surface": scene.domain.surface,
+        "bottom": scene.domain.bottom,
+        # with side walls the last node of every odd row lies h/2 past the right wall: its
+        # P and stresses are NaN (its x, z are the lattice's)
+        "inactive_nodes": "last node of every odd row" if lattice.side_walls else "none",
         "linearized": problem.linearized,
         "fcm_petsc_version": __version__,
         "petsc_version": ".".join(str(v) for v in PETSc.Sys.getVersion()),

@@ -27,8 +27,9 @@ from fcm_petsc.geometry import ROW_FACTOR, lattice_shape
 SCHEMES = ("second-order", "first-order", "positive")
 #: Terms of the source ``S(P)`` a scene may switch on, in canonical order.
 EFFECTS = ("splitting", "merging")
-LATERAL = ("open", "periodic")
+LATERAL = ("open", "periodic", "wall")
 SURFACES = ("traction", "inflow")
+BOTTOMS = ("open", "wall")
 #: Peak memory of the solver per lattice node (measured), see `estimate_memory_bytes`.
 BYTES_PER_NODE = 16384
 
@@ -52,9 +53,12 @@ class SceneError(Exception):
 class Domain:
     """The rectangle ``0 <= x <= width``, ``0 <= z <= depth`` and its lattice.
 
-    ``width``, ``depth`` and the node ``spacing`` along x are in λ; ``lateral`` is ``"open"`` or
-    ``"periodic"`` (period = width); ``surface`` is the top condition, ``"traction"`` or
-    ``"inflow"``.
+    ``width``, ``depth`` and the node ``spacing`` along x are in λ; ``lateral`` is ``"open"``,
+    ``"periodic"`` (period = width) or ``"wall"`` (rigid frictionless side walls at x = 0 and
+    x = width, which must then be a multiple of the spacing); ``surface`` is the top
+    condition, ``"traction"`` or ``"inflow"``; ``bottom`` is ``"open"`` (upward chains enter
+    with background values) or ``"wall"`` (a rigid frictionless bottom on the last lattice
+    row, at depth (nz-1)·spacing·√3/2).
     """
 
     width: float
@@ -62,11 +66,22 @@ class Domain:
     spacing: float
     lateral: str = "open"
     surface: str = "traction"
+    bottom: str = "open"
 
     @property
     def periodic(self) -> bool:
         """True when the sides are periodic in x."""
         return self.lateral == "periodic"
+
+    @property
+    def side_walls(self) -> bool:
+        """True when the sides are rigid walls."""
+        return self.lateral == "wall"
+
+    @property
+    def bottom_wall(self) -> bool:
+        """True when the bottom is a rigid wall."""
+        return self.bottom == "wall"
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -211,9 +226,10 @@ def scene_from_dict(d: dict, source: str = "<dict>") -> Scene:
             raise SceneError(f"{source}: [{_key(name)}]: unknown table"
                              + _hint(name, _TABLES, _title, "expected tables"))
     domain = _read_domain(_Table(source, "[domain]", d.get("domain", {}),
-                                 ("width", "depth", "spacing", "lateral", "surface")))
+                                 ("width", "depth", "spacing", "lateral", "surface", "bottom")))
     model = _read_model(_Table(source, "[model]", d.get("model", {}),
                                ("effects", "merge_weight", "linearize", "background")))
+    _check_walls(source, domain, model)
     loads = d.get("loads", [])
     if not isinstance(loads, list):
         raise SceneError(f"{source}: [[loads]]: must be an array of tables, got {_kind(loads)}")
@@ -291,7 +307,21 @@ def _read_domain(t: _Table) -> Domain:
     for key, value in (("width", width), ("depth", depth), ("spacing", spacing)):
         t.require(key, value, value > 0, "must be > 0")
     domain = Domain(width, depth, spacing, t.string("lateral", "open", LATERAL),
-                    t.string("surface", "traction", SURFACES))
+                    t.string("surface", "traction", SURFACES),
+                    t.string("bottom", "open", BOTTOMS))
+    # nothing holds such a slab sideways: the uniform perturbation (2, 1, -1, -2, -1, 1) about
+    # the isotropic state (family A turned to the horizontal, to first order) is stress-free at
+    # the top, mirror-symmetric at the bottom and periodic, so the Jacobian is singular
+    t.require("bottom", domain.bottom, not (domain.periodic and domain.bottom_wall
+                                            and domain.surface == "traction"),
+              'with lateral = "periodic" and surface = "traction" the problem is singular (a '
+              'uniform stress-free perturbation meets every condition): use lateral = "wall" '
+              'or "open", or surface = "inflow"')
+    # walls stand on lattice nodes: x = 0 and x = round(width/spacing)·spacing
+    t.require("width", width, not domain.side_walls
+              or abs(width / spacing - round(width / spacing)) <= 1e-9 * max(1.0, width / spacing),
+              f'with lateral = "wall" it must be a multiple of spacing = {spacing!r} (the walls '
+              f'stand on lattice nodes; width/spacing = {width / spacing:.6g})')
     try:
         nz, nx = domain.shape
     except OverflowError:
@@ -374,6 +404,22 @@ def _read_background(t: _Table, effects: tuple[str, ...],
               + (" (families A and B are uniform states only with merging and merge_weight = 1)"
                  if isinstance(spec, dict) else ""))
     return spec, tuple(float(p) for p in P)
+
+
+def _check_walls(source: str, domain: Domain, model: Model) -> None:
+    """Refuse a background that a wall would not reflect into itself: the uniform state is a
+    solution of a walled box only when it equals its mirror image in every wall."""
+    P = np.asarray(model.background)
+    for on, where, mirror, pairs in (
+            (domain.side_walls, 'side walls (lateral = "wall")', fcm_model.MIRROR_X,
+             "P0 = P3, P1 = P2, P4 = P5"),
+            (domain.bottom_wall, 'a bottom wall (bottom = "wall")', fcm_model.MIRROR_Z,
+             "P1 = P5, P2 = P4")):
+        if on and not fcm_model.is_mirror_symmetric(P, mirror):
+            raise SceneError(
+                f"{source}: [model] background = {_show(model.background_spec)}: not a state of a "
+                f"box with {where}: a wall reflects it into another state (needs {pairs}; "
+                f"densities {_toml([round(float(p), 6) for p in P])})")
 
 
 def _read_load(t: _Table, domain: Domain) -> Load:

@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,3 +48,29 @@ def fcm_run(args, nprocs: int = 1, cwd=None, timeout=300) -> subprocess.Complete
     env = dict(os.environ, **MPI_ENV)
     return subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True,
                           timeout=timeout)
+
+
+def assert_jacobian_matches_finite_differences(d) -> None:
+    """The assembled Jacobian of discretisation ``d`` against central differences of its
+    residual, at a random state with densities in [0.5, 4] (h × loss rate up to 4.5, so that
+    the positive scheme limits θ somewhere), along a random direction."""
+    L = d.lattice
+    X, Xl = L.da.createGlobalVec(), L.da.createLocalVec()
+    rng = np.random.default_rng(7)
+    X.setArray(0.5 + 3.5 * rng.random(X.getLocalSize()))
+    A = d.create_matrix()
+    d.assemble_jacobian(L.to_local(X, Xl).copy(), A)
+    dX = X.duplicate()
+    dX.setArray(rng.standard_normal(X.getLocalSize()))
+    eps = 1e-6
+
+    def F(s):
+        Y = X.copy()
+        Y.axpy(s, dX)
+        return d.residual(L.to_local(Y, Xl).copy()).ravel()
+
+    fd = (F(eps) - F(-eps)) / (2 * eps)
+    Jd = A.createVecLeft()
+    A.mult(dX, Jd)
+    # central differences of a quadratic residual are exact up to round-off ~ 1e-16/eps
+    assert np.max(np.abs(Jd.getArray() - fd)) < 1e-7 * max(1.0, np.max(np.abs(fd)))

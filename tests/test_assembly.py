@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
+from conftest import assert_jacobian_matches_finite_differences
 from fcm_petsc.assembly import Discretisation
 from fcm_petsc.lattice import Lattice
 from fcm_petsc.problem import Problem
@@ -29,28 +30,7 @@ def discretisation(surface, periodic, merging, linearized, scheme="second-order"
 
 @pytest.mark.parametrize("case", CASES)
 def test_jacobian_matches_finite_differences(case):
-    d = discretisation(*case)
-    L = d.lattice
-    X, Xl = L.da.createGlobalVec(), L.da.createLocalVec()
-    rng = np.random.default_rng(7)
-    # densities up to 4: h × loss rate reaches 4.5, so the positive scheme limits θ somewhere
-    X.setArray(0.5 + 3.5 * rng.random(X.getLocalSize()))
-    A = d.create_matrix()
-    d.assemble_jacobian(L.to_local(X, Xl).copy(), A)
-    dX = X.duplicate()
-    dX.setArray(rng.standard_normal(X.getLocalSize()))
-    eps = 1e-6
-
-    def F(s):
-        Y = X.copy()
-        Y.axpy(s, dX)
-        return d.residual(L.to_local(Y, Xl).copy()).ravel()
-
-    fd = (F(eps) - F(-eps)) / (2 * eps)
-    Jd = A.createVecLeft()
-    A.mult(dX, Jd)
-    # central differences of a quadratic residual are exact up to round-off ~ 1e-16/eps
-    assert np.max(np.abs(Jd.getArray() - fd)) < 1e-7 * max(1.0, np.max(np.abs(fd)))
+    assert_jacobian_matches_finite_differences(discretisation(*case))
 
 
 @pytest.mark.parametrize("merging, scheme, per_row", [(True, "second-order", 10),

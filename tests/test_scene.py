@@ -107,7 +107,8 @@ def test_defaults_are_filled_in():
     assert s.model == scene.Model(("splitting", "merging"), 1.0, False, (1.0,) * 6, "isotropic")
     assert (s.loads, s.numerics.scheme, s.solver, s.output.file) == ((), "second-order", {}, None)
     written = tomllib.loads(s.to_toml())
-    assert set(written["domain"]) == {"width", "depth", "spacing", "lateral", "surface"}
+    assert set(written["domain"]) == {"width", "depth", "spacing", "lateral", "surface", "bottom"}
+    assert s.domain.bottom == "open"
     assert set(written["model"]) == {"effects", "merge_weight", "linearize", "background"}
 
 
@@ -223,7 +224,8 @@ FAILURES = [
     ({("domain", "width"): math.nan}, ["[domain] width = nan", "finite"]),
     ({("domain", "depth"): -math.inf}, ["[domain] depth = -inf", "finite"]),
     ({("domain", "depth"): 10**400}, ["[domain] depth = <", "finite"]),
-    ({("domain", "lateral"): "closed"}, ["[domain] lateral = \"closed\"", '"open", "periodic"']),
+    ({("domain", "lateral"): "closed"}, ["[domain] lateral = \"closed\"",
+                                          '"open", "periodic", "wall"']),
     ({("domain", "surface"): 1}, ["[domain] surface = 1", "must be a string"]),
     ({("domain", "widht"): 1.0}, ["[domain] widht: unknown key (did you mean width?)"]),
     ({("domain", "a\nb"): 1.0}, ["[domain] \"a\\nb\": unknown key"]),
@@ -339,12 +341,12 @@ def _check_outcome(read) -> None:
     assert parse_scene(s.to_toml()) == s
 
 
-_NAMES = st.sampled_from(["width", "depth", "spacing", "lateral", "surface", "effects",
+_NAMES = st.sampled_from(["width", "depth", "spacing", "lateral", "surface", "bottom", "effects",
                           "merge_weight", "linearize", "background", "family", "q", "x", "force",
                           "angle", "file", "scheme", "ksp", "domain", "model", "loads", "-pc"])
 _SCALARS = st.one_of(
     st.none(), st.booleans(), st.integers(), st.floats(), st.text(max_size=8),
-    st.sampled_from([0, 1, 2.0, 30.0, 60.0, 0.25, "open", "periodic", "inflow", "isotropic",
+    st.sampled_from([0, 1, 2.0, 30.0, 60.0, 0.25, "open", "periodic", "wall", "inflow", "isotropic",
                      "zero", "A", "B", "splitting", "merging", "second-order", [1.0] * 6]))
 _VALUES = st.recursive(_SCALARS, lambda inner: st.one_of(
     st.lists(inner, max_size=7), st.dictionaries(st.one_of(_NAMES, st.text(max_size=5)), inner,
@@ -395,7 +397,14 @@ def test_fuzz_dict_mutations_raise_only_scene_errors(data):
 def _valid_scene_dicts(draw) -> dict:
     """Scene dicts that satisfy every rule, with values spread over their allowed ranges."""
     lateral = draw(st.sampled_from(scene.LATERAL))
+    bottom = draw(st.sampled_from(scene.BOTTOMS))
+    surface = draw(st.sampled_from(scene.SURFACES))
+    if lateral == "periodic" and bottom == "wall":
+        surface = "inflow"                        # with traction that box is singular
+    spacing = draw(st.floats(1e-3, 0.25))
     width = draw(st.floats(1.0, 1e3))
+    if lateral == "wall":                         # walls stand on lattice nodes
+        width = spacing * round(width / spacing)
     effects = draw(st.sampled_from([["splitting"], ["splitting", "merging"],
                                     ["merging", "splitting"]]))
     merging = "merging" in effects
@@ -404,8 +413,10 @@ def _valid_scene_dicts(draw) -> dict:
     if merging:
         backgrounds += [st.just("isotropic"), st.just([1 / merge_weight] * 6)]
     if merging and merge_weight == 1.0:
-        backgrounds.append(st.fixed_dictionaries({"family": st.sampled_from("AB"),
-                                                  "q": st.floats(0.01, 100.0)}))
+        # walls reflect only mirror-symmetric states: family B at side walls, q = 1 at a bottom
+        families = "B" if lateral == "wall" else "AB"
+        q = st.just(1.0) if bottom == "wall" else st.floats(0.01, 100.0)
+        backgrounds.append(st.fixed_dictionaries({"family": st.sampled_from(families), "q": q}))
     load = st.fixed_dictionaries({
         "x": st.floats(0.0, width, exclude_max=lateral == "periodic"),
         "force": st.floats(0.0, 1e6), "angle": st.floats(60.0, 120.0),
@@ -413,9 +424,8 @@ def _valid_scene_dicts(draw) -> dict:
     option = st.one_of(st.text(), st.booleans(), st.integers(-2**63, 2**63 - 1),
                        st.floats(allow_nan=False, allow_infinity=False))
     return {
-        "domain": {"width": width, "depth": draw(st.floats(1.0, 1e3)),
-                   "spacing": draw(st.floats(1e-3, 0.25)), "lateral": lateral,
-                   "surface": draw(st.sampled_from(scene.SURFACES))},
+        "domain": {"width": width, "depth": draw(st.floats(1.0, 1e3)), "spacing": spacing,
+                   "lateral": lateral, "surface": surface, "bottom": bottom},
         "model": {"effects": effects, "merge_weight": merge_weight,
                   "linearize": draw(st.booleans()), "background": draw(st.one_of(backgrounds))},
         "loads": draw(st.lists(load, max_size=3)),

@@ -116,8 +116,13 @@ class RootAttributes:
     nz: int = _item("int64", "rows", required=True)
     width: float = _item("float64", "domain width (λ)")
     depth: float = _item("float64", "domain depth (λ)")
-    lateral: str = _item("string", "sides: `open` or `periodic` (period = width)")
+    lateral: str = _item("string", "sides: `open`, `periodic` (period = width) or `wall` "
+                         "(rigid, frictionless)")
     surface: str = _item("string", "surface condition: `traction` or `inflow`")
+    bottom: str = _item("string", "bottom: `open` (upward chains enter with the background) or "
+                        "`wall` (rigid, frictionless)", default="open")
+    inactive_nodes: str = _item("string", "nodes outside a walled box (`last node of every odd "
+                                "row`, whose P and stresses are NaN) or `none`", default="none")
     linearized: bool = _item("bool", "solved for the perturbation about the background")
     fcm_petsc_version: str = _item("string", "version of fcm-petsc", required=True)
     petsc_version: str = _item("string", "version of PETSc", required=True)

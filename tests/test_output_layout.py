@@ -21,8 +21,9 @@ from postprocess import read_output
 from postprocess.synthetic import write_response
 
 #: What the layout gained since the schema-1 fixtures were written (optional entries, so the
-#: fixtures still read): the whole-solve record of every grid-sequencing lattice.
-ADDED_SINCE_FIXTURES = {"solver@levels", "solver@newton_iterations_all_levels",
+#: fixtures still read): the bottom and inactive nodes of walled boxes, and the whole-solve
+#: record of every grid-sequencing lattice.
+ADDED_SINCE_FIXTURES = {"@bottom", "@inactive_nodes", "solver@levels", "solver@newton_iterations_all_levels",
                         "solver@linear_iterations_all_levels", "solver@wall_seconds",
                         "solver/level_unknowns", "solver/level_newton_iterations",
                         "solver/level_linear_iterations", "solver/level_seconds"}
@@ -88,7 +89,7 @@ def test_a_file_written_now_has_the_layout_of_one_written_before(name, tmp_path)
     assert side_new["xmf"].read_text() == side_old["xmf"].read_text()
     summary_old = json.loads(side_old["json"].read_text())
     summary_new = json.loads(side_new["json"].read_text())
-    added = {k.split("@")[1] for k in ADDED_SINCE_FIXTURES if "@" in k}
+    added = {k.split("@")[1] for k in ADDED_SINCE_FIXTURES if k.startswith("solver@")}
     assert [k for k in summary_new if k not in added] == list(summary_old)
     assert {k: type(summary_new[k]) for k in summary_old} == {k: type(v) for k, v in
                                                              summary_old.items()}
@@ -104,7 +105,7 @@ def test_the_layout_tables_name_everything_fcm_run_writes(name):
         added = {k.replace("@", "/").split("/")[-1] for k in ADDED_SINCE_FIXTURES}
         assert sorted(datasets) == sorted(e.name for e in layout.DATASETS
                                           if e.name.split("/")[-1] not in added)
-        assert sorted(f.attrs) == sorted(e.name for e in layout.ROOT)
+        assert sorted(f.attrs) == sorted(e.name for e in layout.ROOT if e.name not in added)
         assert sorted(f[layout.SOLVER].attrs) == sorted(e.name for e in layout.SOLVER_ATTRIBUTES
                                                         if e.name not in added)
         nz, nx = int(f.attrs["nz"]), int(f.attrs["nx"])

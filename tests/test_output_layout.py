@@ -76,8 +76,12 @@ def test_a_file_written_now_has_the_layout_of_one_written_before(name, tmp_path)
             assert np.array_equal(new.attrs[key], old.attrs[key]), key
         assert np.array_equal(new["x"], old["x"]) and np.array_equal(new["z"], old["z"])
     before, now = read_output(old_path), read_output(out)
+    # the stored scene now also states the bottom (added with walls; "open" is what the
+    # fixtures' solver did)
+    assert now.scene["domain"].pop("bottom") == "open"
     assert now.scene == before.scene
-    assert now.provenance.keys() == before.provenance.keys()
+    added_root = {k[1:] for k in ADDED_SINCE_FIXTURES if k.startswith("@")}
+    assert now.provenance.keys() - added_root == before.provenance.keys()
     assert now.solver.keys() >= before.solver.keys()
     # Both solves converged to |F| < 1e-12 on a lattice of 1000 unknowns whose Jacobian is well
     # conditioned (an M-matrix-like transport operator): solutions agree far below 1e-9.

@@ -6,7 +6,10 @@ rows keep alternating their shift, which a DMDA's own coarsening would not).  Ev
 fine node is the midpoint of exactly one coarse-lattice edge.  Hence
 
 * interpolation ``P``: weight 1 from a coinciding coarse node, ½ + ½ from the ends of the
-  coarse edge a fine node bisects (the same for all six chains);
+  coarse edge a fine node bisects (the same for all six chains); at x = 0 on a shifted
+  coarse row, where that edge would reach past the side, from the rows above and below, and
+  on the bottom corner of a shifted last row by linear extrapolation along it: exact for
+  linear fields everywhere;
 * restriction ``R = Pᵀ/4`` (each coarse node collects total weight 4 from the interior);
 * coarse operators: the scheme rediscretised on the coarse lattice at the restricted state
   while the coarse spacing is at most ``-fcm_mg_rediscretize_spacing`` (default 0.5 λ,
@@ -77,16 +80,19 @@ def interpolation(coarse: Lattice, fine: Lattice) -> PETSc.Mat:
     ia = np.where(even, ia, np.where(odd_i, (i + 1 - 2 * s) // 2, i // 2))
     ib = np.where(even, ib, np.where(odd_i, (i - 1 + 2 * s) // 2, i // 2))
     single = even & (t % 2 == 0)
+    corner = np.zeros_like(single)
     if not fine.periodic:
         # x = 0 on a shifted coarse row: the left end of its edge is off the lattice, so
-        # average the nodes of the rows above and below instead (still exact for linears)
+        # average the nodes (x = 0) of the rows above and below instead; on the last row
+        # (nz = 3 mod 4) there is none below: extrapolate along the row from its nodes at
+        # x = h and 3h (weights 3/2, -1/2).  Both are exact for linear fields.
         left = even & (t == -1)
         pair = left & (J + 1 < coarse.nz)
+        corner = left & ~pair
         ja, ia = np.where(pair, J - 1, ja), np.where(left, 0, ia)
-        jb, ib = np.where(pair, J + 1, jb), np.where(left, 0, ib)
-        single = single | (left & ~pair)
-    wa = np.where(single, 1.0, 0.5)
-    wb = np.where(single, 0.0, 0.5)
+        jb, ib = np.where(pair, J + 1, jb), np.where(pair, 0, np.where(corner, 1, ib))
+    wa = np.where(single, 1.0, np.where(corner, 1.5, 0.5))
+    wb = np.where(single, 0.0, np.where(corner, -0.5, 0.5))
     node_a = coarse.local_index(ja, ia)
     node_b = coarse.local_index(jb, ib)
     rows, cols, vals = [], [], []

@@ -25,18 +25,13 @@ def interpolate(fine: Lattice, func):
     return vf.getArray().reshape(-1, 6), func(xf, zf).ravel()
 
 
-CORNER = pytest.mark.xfail(strict=True, reason=(
-    "nz = 3 (mod 4): the last fine row 2J (J odd) is shifted on the coarse lattice and has no "
-    "coarse row J + 1 below it, so its node x = 0 takes coarse node (J, 0) at x = h alone "
-    "(multigrid.interpolation, the 'left & ~pair' fallback): off by 2h at that one node"))
-
-
-@pytest.mark.parametrize("shape", [(13, 17), (14, 18), (12, 21),
-                                   pytest.param((15, 17), marks=CORNER)])
+@pytest.mark.parametrize("shape", [(13, 17), (14, 18), (12, 21), (15, 17)])
 def test_interpolation_is_exact_for_linear_fields(shape):
+    """nz mod 4 = 1, 2, 0, 3: (15, 17) has a shifted last coarse row, whose corner node
+    x = 0 is extrapolated along the row."""
     fine = Lattice(*shape, 0.25, False, PETSc.COMM_WORLD)
     got, want = interpolate(fine, lambda x, z: 2 * x - 3 * z + 1)
-    # weights 1 or ½ + ½ summing to one: round-off of values up to 11 (measured 8.9e-16)
+    # weights 1, ½ + ½ or 3/2 - ½ summing to one: round-off of values up to 11 (measured 8.9e-16)
     assert np.allclose(got, want[:, None], rtol=0, atol=1e-12)
 
 
@@ -89,14 +84,16 @@ def test_lattice_with_an_even_number_of_columns():
 
 
 def test_w_cycle_on_galerkin_levels_keeps_deep_hierarchies_converging():
-    """Seven levels down to spacing 32 (Galerkin from spacing 1): the V-cycle needs 16
+    """Seven levels down to spacing 32 (Galerkin from spacing 1): the V-cycle needs 17
     iterations there, the default W-cycle below the rediscretised levels as few as on two
     levels."""
     deep = dict(fcm_mg_coarse_nodes=20)
     v, _ = linear_solve_iterations(80.0, 40.0, 0.5, fcm_mg_galerkin_cycles=1, **deep)
     w, _ = linear_solve_iterations(80.0, 40.0, 0.5, **deep)
     two_levels, _ = linear_solve_iterations(80.0, 40.0, 0.5, fcm_mg_max_levels=2)
-    # measured V 16, W 5, two levels 5: one iteration to spare for round-off
+    # measured V 17 (16 before the corner of multigrid.interpolation was made exact: its
+    # residual after 16 went from 0.96 to 1.01 times the tolerance), W 5, two levels 5: one
+    # iteration to spare for round-off
     assert w <= two_levels + 1 and w < v, (v, w, two_levels)
 
 

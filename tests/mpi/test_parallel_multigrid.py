@@ -17,11 +17,12 @@ from fcm_petsc.problem import Problem
 # node of every odd coarse row is one no fine node interpolates from; periodic lattices
 # need an even period to coarsen), rows split at odd rows (49 rows: 25 + 24, 13 + 3 × 12;
 # 29: 15 + 14) and at even ones (48 and 32 rows), columns at odd and even columns; large
-# enough that every rank owns >= 3 nodes of the coarse lattice.  (nz ≢ 3 mod 4: see
-# test_multigrid.py for the corner node those lattices get wrong.)
+# enough that every rank owns >= 3 nodes of the coarse lattice.  "corner": nz = 3 mod 4, whose
+# shifted last coarse row has no row below its node x = 0 (extrapolated along the row).
 SHAPES = {
     "odd": {"rows": (49, 17), "columns": (13, 49), "both": (29, 29)},
     "even": {"rows": (48, 18), "columns": (13, 52), "both": (32, 30)},
+    "corner": {"rows": (51, 17), "columns": (15, 49), "both": (31, 29)},
 }
 
 
@@ -39,7 +40,8 @@ def interpolated(coarse, fine, field):
     return fine.owned_array(vf)
 
 
-@pytest.mark.parametrize("parity, periodic", [("odd", False), ("even", False), ("even", True)])
+@pytest.mark.parametrize("parity, periodic", [("odd", False), ("even", False), ("even", True),
+                                              ("corner", False)])
 def test_interpolation_is_exact_for_linear_fields(split, parity, periodic):
     fine, coarse = hierarchy_pair(split, parity, periodic)
 
@@ -48,8 +50,8 @@ def test_interpolation_is_exact_for_linear_fields(split, parity, periodic):
 
     got = interpolated(coarse, fine, linear(*geometry.node_coordinates(coarse.nz, coarse.nx,
                                                                        coarse.h)))
-    # weights 1 or ½ + ½ that sum to one: exact up to the round-off of the field's values
-    # (|field| <= 35 here; measured <= 3.6e-15)
+    # weights 1, ½ + ½ or 3/2 - ½ that sum to one: exact up to the round-off of the field's
+    # values (|field| <= 35 here; measured <= 3.6e-15)
     err = np.max(np.abs(got - linear(*fine.owned_coordinates())))
     assert_on_every_rank(err < 1e-12, f"interpolation of a linear field off by {err:.2e}")
 

@@ -42,6 +42,9 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
     saves most of the damped steps from the background.  The coarse solves read their
     SNES/KSP/PC options with the prefix ``fcm_coarse_`` (defaults: the fine solve's).  A coarse
     solve that fails is reported and skipped.
+
+    Returns the initial guess as ``start(lattice, X)``, to be called once (it frees the coarse
+    solution and the interpolation, so the fine solve does not carry them), or None.
     """
     if levels is None:
         levels = int(fcm_option("fcm_grid_sequence"))
@@ -63,7 +66,13 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
     guess = coarse_solution.U
     P = interpolation(coarse, lattice)
     log(f"grid sequencing: back on the {lattice.nz} x {lattice.nx} lattice")
-    return lambda lat, X: P.mult(guess, X)
+
+    def start(lat: Lattice, X: PETSc.Vec) -> None:
+        # used once: the interpolation and the coarse solution go before the fine solve
+        P.mult(guess, X)
+        P.destroy()
+        guess.destroy()
+    return start
 
 
 def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStats",

@@ -10,7 +10,10 @@ fine node is the midpoint of exactly one coarse-lattice edge.  Hence
   coarse row, where that edge would reach past the side, from the rows above and below, and
   on the bottom corner of a shifted last row by linear extrapolation along it: exact for
   linear fields everywhere;
-* restriction ``R = Pᵀ/4`` (each coarse node collects total weight 4 from the interior);
+* restriction ``R = Pᵀ/4`` (each coarse node collects total weight 4 from the interior).
+  PCMG gets one matrix per level for both, ``P/2`` or its transpose (``P/2`` interpolates,
+  ``(P/2)ᵀ = 2R`` restricts: the coarse correction ``(P/2) A_c⁻¹ (2R) = P A_c⁻¹ R``, and the
+  Galerkin product ``(P/2)ᵀ A (P/2)`` is ``R A P``), so that no level stores P and R both;
 * coarse operators: the scheme rediscretised on the coarse lattice at the restricted state
   while the coarse spacing is at most ``-fcm_mg_rediscretize_spacing`` (default 0.5 λ,
   where the trapezoidal transport scheme still resolves the mean free path), and the
@@ -132,29 +135,36 @@ class LatticeMultigrid:
             self.levels.insert(0, Discretisation(coarse, fine.problem, fine.scheme,
                                                  log_events=events.MG_LEVEL))
         n = len(self.levels)
-        self.interp = [None] + [interpolation(self.levels[l - 1].lattice, self.levels[l].lattice)
-                                for l in range(1, n)]
-        self.restrict = [None]
-        for P in self.interp[1:]:
-            R = P.transpose(PETSc.Mat())
-            R.scale(0.25)
-            self.restrict.append(R)
-        # state restriction: R scaled so that its rows sum to one (normalised full weighting)
-        # and the coarse nodes no fine node interpolates from (where a lattice has an even
-        # number of columns, the last node of every odd coarse row): a Galerkin row there is
-        # empty, so those nodes get a unit diagonal (see _galerkin)
-        self.state_weights = [None]
-        self.dead: list[PETSc.Vec | None] = []
-        for R in self.restrict[1:]:
-            w = R.createVecLeft()
-            R.getRowSum(w)
-            dead = w.duplicate()
-            dead.setArray(w.getArray(readonly=True) == 0.0)
-            self.dead.append(dead if dead.max()[1] > 0 else None)
-            w.reciprocal()        # (zero row sums stay zero)
-            self.state_weights.append(w)
-        self.dead.append(None)
-        self.rediscretized = [d.lattice.h <= rediscretize_spacing * (1 + 1e-12) for d in self.levels]
+        self.rediscretized = [d.lattice.h <= rediscretize_spacing * (1 + 1e-12)
+                              for d in self.levels]
+        #: transfer between levels l - 1 and l (module docstring): P/2 (fine × coarse) above
+        #: a Galerkin level, whose product needs it, else (P/2)ᵀ (coarse × fine: a quarter of
+        #: the rows, half the memory)
+        self.transfers: list[PETSc.Mat | None] = [None]
+        for l in range(1, n):
+            P = interpolation(self.levels[l - 1].lattice, self.levels[l].lattice)
+            P.scale(0.5)
+            if self.rediscretized[l - 1]:
+                P, T = P.transpose(PETSc.Mat()), P
+                T.destroy()
+            self.transfers.append(P)
+        # state restriction of a rediscretised level: (P/2)ᵀ scaled so that its rows sum to
+        # one (normalised full weighting); below a Galerkin level, the coarse nodes no fine
+        # node interpolates from (where a lattice has an even number of columns, the last
+        # node of every odd coarse row): their Galerkin rows are empty, so they get a unit
+        # diagonal (see _galerkin)
+        self.state_weights: list[PETSc.Vec | None] = [None] * n
+        self.dead: list[PETSc.Vec | None] = [None] * n
+        for l in range(n - 1):
+            w = _collected_weights(self.transfers[l + 1])
+            if self.rediscretized[l]:
+                w.reciprocal()        # (zero sums stay zero)
+                self.state_weights[l + 1] = w
+            else:
+                dead = w.duplicate()
+                dead.setArray(w.getArray(readonly=True) == 0.0)
+                self.dead[l] = dead if dead.max()[1] > 0 else None
+                w.destroy()
         self.operators: list[PETSc.Mat | None] = [None] * n
         self._products: list[PETSc.Mat | None] = [None] * n
         self._states = [d.lattice.da.createGlobalVec() for d in self.levels]
@@ -185,8 +195,8 @@ class LatticeMultigrid:
         """Give the hierarchy's levels and transfers to a PC of type ``mg``."""
         pc.setMGLevels(self.nlevels)
         for l in range(1, self.nlevels):
-            pc.setMGInterpolation(l, self.interp[l])
-            pc.setMGRestriction(l, self.restrict[l])
+            pc.setMGInterpolation(l, self.transfers[l])     # (PCMG transposes as needed)
+            pc.setMGRestriction(l, self.transfers[l])
             pc.setMGCycleTypeOnLevel(l, self.cycles(l))
 
     @events.timed(events.MG_UPDATE)
@@ -197,7 +207,7 @@ class LatticeMultigrid:
         for l in range(self.nlevels - 2, -1, -1):
             if self.rediscretized[l]:
                 state = self._states[l]
-                self.restrict[l + 1].mult(self._states[l + 1], state)
+                self.transfers[l + 1].mult(self._states[l + 1], state)
                 state.pointwiseMult(state, self.state_weights[l + 1])
                 disc = self.levels[l]
                 U = disc.lattice.to_local(state, self._locals[l])
@@ -205,17 +215,17 @@ class LatticeMultigrid:
                     self.operators[l] = disc.create_matrix()
                 disc.assemble_jacobian(U, self.operators[l])
             else:
-                self._products[l] = finer_op.ptap(self.interp[l + 1], result=self._products[l])
+                self._products[l] = finer_op.ptap(self.transfers[l + 1],
+                                                  result=self._products[l])
                 self.operators[l] = self._galerkin(l)
             finer_op = self.operators[l]
             ksp = pc.getMGSmoother(l) if l > 0 else pc.getMGCoarseSolve()
             ksp.setOperators(self.operators[l], self.operators[l])
 
     def _galerkin(self, l: int) -> PETSc.Mat:
-        """``R A P = Pᵀ A P / 4`` on level ``l`` from its product, plus 1 on dead diagonals."""
+        """``R A P = (P/2)ᵀ A (P/2)`` on level ``l`` (its product), plus 1 on dead diagonals."""
         prod, dead = self._products[l], self.dead[l]
         if dead is None:
-            prod.scale(0.25)
             return prod
         op = self.operators[l]
         if op is None:              # the product's pattern and the dead nodes' diagonal
@@ -223,6 +233,21 @@ class LatticeMultigrid:
             op.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
             op.setDiagonal(dead, PETSc.InsertMode.ADD_VALUES)
         op.zeroEntries()
-        op.axpy(0.25, prod, PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
+        op.axpy(1.0, prod, PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
         op.setDiagonal(dead, PETSc.InsertMode.ADD_VALUES)
         return op
+
+
+def _collected_weights(T: PETSc.Mat) -> PETSc.Vec:
+    """The total weight each coarse node receives through the transfer ``T`` (P/2 or its
+    transpose): the row sums of ``(P/2)ᵀ``, zero at nodes no fine node interpolates from."""
+    rows, cols = T.getSize()
+    if rows < cols:
+        w = T.createVecLeft()
+        T.getRowSum(w)
+        return w
+    ones, w = T.createVecLeft(), T.createVecRight()
+    ones.set(1.0)
+    T.multTranspose(ones, w)
+    ones.destroy()
+    return w

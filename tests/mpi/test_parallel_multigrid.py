@@ -105,7 +105,7 @@ def test_galerkin_operators_are_restricted_products_and_equal_one_rank(split, pa
         field = random_field(lat, seed=20 + l)
         v = global_vec(lat, field)
         # R A P v = Pᵀ (A (P v)) / 4, plus v on the nodes no fine node interpolates from
-        P = mg.interp[l + 1]
+        P = interpolation(lat, mg.levels[l + 1].lattice)
         Pv, APv, want = P.createVecLeft(), P.createVecLeft(), P.createVecRight()
         P.mult(v, Pv)
         finer.mult(Pv, APv)

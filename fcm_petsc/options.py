@@ -2,8 +2,8 @@
 
 Solver choices are PETSc options (no prefix: ``-snes_rtol``, ``-ksp_type``, ``-pc_type``).
 Each comes from, in increasing precedence, the defaults here (:data:`COMMON_DEFAULTS` and
-:data:`NONLINEAR_DEFAULTS` or :data:`LINEAR_DEFAULTS`), the scene's ``[solver]`` table and the
-command line.  The grid-sequencing (coarse) solves read theirs with the prefix
+:data:`NONLINEAR_DEFAULTS` or :data:`LINEAR_DEFAULTS`, and :data:`PARALLEL_DEFAULTS` on more
+than one rank), the scene's ``[solver]`` table and the command line.  The grid-sequencing (coarse) solves read theirs with the prefix
 :data:`COARSE_PREFIX` (``-fcm_coarse_snes_max_it``, ``-fcm_coarse_ksp_rtol``), each defaulting
 to the fine solve's value.
 
@@ -39,6 +39,9 @@ COMMON_DEFAULTS = {
     "pc_type": "mg",
     "mg_levels_ksp_type": "gmres",
     "mg_levels_ksp_max_it": "3",
+    # the smoother's Krylov space as large as its 3 iterations (PETSc's 30 cost one fine
+    # vector more per level; raise it with mg_levels_ksp_max_it)
+    "mg_levels_ksp_gmres_restart": "3",
     "mg_levels_pc_type": "bjacobi",
     "mg_levels_sub_pc_type": "ilu",
 }
@@ -48,6 +51,11 @@ NONLINEAR_DEFAULTS = {"snes_type": "newtonls", "snes_linesearch_type": "l2",
                       "snes_ksp_ew": "true", "snes_rtol": "1e-10", "snes_stol": "1e-12",
                       "ksp_rtol": "1e-8"}
 LINEAR_DEFAULTS = {"snes_type": "ksponly", "ksp_rtol": "1e-12", "ksp_atol": "1e-13"}
+#: On more than one rank the multigrid's Galerkin products ``Pᵀ A P`` use PETSc's all-at-once
+#: algorithm, which keeps no intermediate products for their reuse (PETSc's default for
+#: MPIAIJ kept 2.1 KB per fine node on the first Galerkin level of a spacing-0.5 scene).
+#: One rank's (SeqAIJ) products have no such algorithm and keep little.
+PARALLEL_DEFAULTS = {"matptap_via": "allatonce"}
 
 #: Prefix of the options of the grid-sequencing solves' SNES, KSP and PC.
 COARSE_PREFIX = "fcm_coarse_"
@@ -163,8 +171,11 @@ def check_fcm_options() -> None:
 
 
 @contextmanager
-def solver_options(scene_options: dict[str, str], linear: bool) -> Iterator[set[str]]:
+def solver_options(scene_options: dict[str, str], linear: bool,
+                   parallel: bool = False) -> Iterator[set[str]]:
     """Insert the scene's options, then the defaults, where not already set; remove them after.
+
+    ``parallel``: the solve runs on more than one rank (:data:`PARALLEL_DEFAULTS` apply).
 
     Yields the names of the defaults inserted (so that "unused" warnings can leave them out).
     The command line, already in the database, wins over both; nothing leaks into a later
@@ -172,7 +183,8 @@ def solver_options(scene_options: dict[str, str], linear: bool) -> Iterator[set[
     """
     db = _database()
     inserted: dict[str, str] = {}
-    defaults = dict(COMMON_DEFAULTS, **(LINEAR_DEFAULTS if linear else NONLINEAR_DEFAULTS))
+    defaults = dict(COMMON_DEFAULTS, **(LINEAR_DEFAULTS if linear else NONLINEAR_DEFAULTS),
+                    **(PARALLEL_DEFAULTS if parallel else {}))
     for source in (scene_options, defaults):
         for name, value in source.items():
             if not db.hasName(name):
@@ -190,7 +202,8 @@ def coarse_options() -> Iterator[None]:
     """Give every solver option ``X`` in the database the default ``fcm_coarse_X`` (where not
     set) for the grid-sequencing solves; remove these after.
 
-    fcm-petsc's own options are left out: they apply to every solve unprefixed.  Inside a
+    fcm-petsc's own options are left out: they apply to every solve unprefixed, and so do
+    those of :data:`PARALLEL_DEFAULTS` (PETSc's matrices read them unprefixed).  Inside a
     coarse solve this inserts nothing, so the nested ones share the outermost defaults.
     """
     db = _database()
@@ -198,7 +211,8 @@ def coarse_options() -> Iterator[None]:
     inserted = []
     for name, value in present.items():
         coarse = COARSE_PREFIX + name
-        if not name.startswith("fcm_") and coarse not in present:
+        if not name.startswith("fcm_") and name not in PARALLEL_DEFAULTS \
+                and coarse not in present:
             db.setValue(coarse, value)
             inserted.append(coarse)
     try:
@@ -309,6 +323,10 @@ def markdown() -> str:
         "Linear scenes (no merging, or linearised): one linear solve:",
         "",
         *defaults(LINEAR_DEFAULTS),
+        "Runs on more than one rank: the multigrid's Galerkin products by PETSc's all-at-once",
+        "algorithm, which keeps no intermediate matrices (one rank's have no such choice):",
+        "",
+        *defaults(PARALLEL_DEFAULTS),
     ])
 
 

@@ -177,7 +177,8 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
     solve of the grid sequencing gets them).
     """
     started = time.perf_counter()
-    with solver_options(scene_options, problem.linear) as defaults:
+    parallel = lattice.da.getComm().getSize() > 1
+    with solver_options(scene_options, problem.linear, parallel) as defaults:
         coarser: list[SolveStats] = []
         if initial is None and not problem.linear:
             initial = _grid_sequence(problem, lattice, scene_options, log, scheme, coarser,

@@ -7,8 +7,11 @@ No PETSc here.
 """
 from __future__ import annotations
 
-#: Discretisations of :class:`fcm_petsc.assembly.Discretisation`, the default first.
-SCHEMES = ("second-order", "first-order", "positive")
+#: Discretisations of :class:`fcm_petsc.assembly.Discretisation`, the default first:
+#: ``positive`` is the trapezoidal rule (``second-order``) wherever h × loss rate <= 2, the
+#: mean free path resolved, and raises θ only on the edges where it is not, so that strong
+#: loads keep non-negative densities.
+SCHEMES = ("positive", "second-order", "first-order")
 #: Conditions at the surface z = 0, the default first: prescribed stress (``traction``) or
 #: prescribed incoming chains 4 and 5 (``inflow``).
 SURFACES = ("traction", "inflow")

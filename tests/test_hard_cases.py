@@ -3,18 +3,22 @@ specific non-zero status and a message naming the problem.  Which one is part of
 
 Measured on 20 x 10 domains at spacing 0.5 (the outcomes, not timings, are asserted):
 * traction surface: a normal load of force 10 (width 1) drives the free surface beside it to
-  negative incoming densities (exit 3); at force 100 load continuation stalls near force 10;
-* inflow surface with the positive scheme: forces 10, 100, 1000 converge, densities ≥ 0;
-  the trapezoidal scheme turns negative at force 100 (h × loss rate ≫ 2 under the load);
+  negative incoming densities (exit 3); at force 100 load continuation meets such a state on
+  the way (at 10 % of the load) and stops there (exit 3, no file);
+* inflow surface with the default (positive) scheme: forces 10, 100, 1000 converge,
+  densities ≥ 0; the trapezoidal scheme turns negative at force 100 (h × loss rate ≫ 2
+  under the load);
 * backgrounds A and B with q = 2 (q > 1) are ill-posed with the traction surface (modes
   that carry no stress grow exponentially with depth; see fcm_petsc.exact): continuation
-  stalls below 1 % of the load.  With the inflow surface they are solved.
+  stalls below 1 % of the load, or meets a negative state.  With the inflow surface they
+  are solved.
 """
 import h5py
 import numpy as np
 import pytest
 
 from conftest import fcm_run
+from fcm_petsc import model
 
 NORMAL = lambda x, f=1.0, w=1.0: (x, f, 90.0, w)   # noqa: E731
 
@@ -49,6 +53,24 @@ def assert_physical(r, a, force_z=None, force_x=0.0, tol=1e-8):
 
 D = dict(width=20.0, depth=10.0, spacing=0.5)
 POSITIVE = '[numerics]\nscheme = "positive"\n'
+SECOND_ORDER = '[numerics]\nscheme = "second-order"\n'
+#: The issue's strong-load scene: isotropic background, inflow surface, open sides.
+STRONG = dict(width=32.0, depth=10.4, spacing=0.25, surface="inflow")
+
+
+@pytest.mark.parametrize("force", [10.0, 100.0])
+def test_strong_loads_converge_with_the_defaults(write_scene, tmp_path, force):
+    """No [numerics] or [solver] keys: the default scheme limits θ under the load."""
+    r, a = outcome(write_scene, tmp_path, loads=(NORMAL(16.0, force),), **STRONG)
+    assert_physical(r, a)
+
+
+@pytest.mark.mpi
+def test_force_1000_converges_with_the_defaults_on_two_ranks(write_scene, tmp_path):
+    """The second-order scheme ends this scene with density -1.26 at the bottom (exit 3)."""
+    r, a = outcome(write_scene, tmp_path, loads=(NORMAL(16.0, 1000.0),), nprocs=2, **STRONG)
+    assert_physical(r, a)
+    assert a["min_density"] > 1e-3          # measured 0.0037, under the load
 
 
 @pytest.mark.parametrize("force", [10.0, 100.0])
@@ -73,7 +95,8 @@ def test_force_1000_with_inflow_surface_on_two_ranks(write_scene, tmp_path):
 
 
 def test_trapezoidal_scheme_goes_negative_under_a_strong_load(write_scene, tmp_path):
-    r, a = outcome(write_scene, tmp_path, surface="inflow", loads=(NORMAL(10.0, 100.0),), **D)
+    r, a = outcome(write_scene, tmp_path, surface="inflow", loads=(NORMAL(10.0, 100.0),),
+                   extra=SECOND_ORDER, **D)
     assert r.returncode == 3 and "negative chain density" in r.stderr
     assert not a["physical"] and a["min_density"] < 0
 
@@ -83,14 +106,26 @@ def test_strong_loads_under_traction_are_refused_with_a_reason(write_scene, tmp_
     assert r.returncode == 3 and "chain 4" in r.stderr and "z = 0" in r.stderr
     r, a = outcome(write_scene, tmp_path, loads=(NORMAL(10.0, 100.0),), extra=POSITIVE,
                    name="stalled", **D)
-    assert r.returncode == 4 and "load continuation stalled" in r.stderr and a is None
+    # continuation reaches force 10 and finds the same negative incoming chain there
+    assert r.returncode == 3 and a is None
+    assert "no physical solution on the loading path: at 10 % of the load" in r.stderr
+    assert "chain 4" in r.stderr and "z = 0" in r.stderr
 
 
 @pytest.mark.parametrize("width", [0.0, 0.1])
 def test_point_and_sub_spacing_loads(write_scene, tmp_path, width):
     r, a = outcome(write_scene, tmp_path, lateral="periodic", loads=(NORMAL(10.0, 1.0, width),),
-                   **D)
+                   extra=SECOND_ORDER, **D)
     assert_physical(r, a, force_z=1.0)
+    # The default scheme raises θ on the edges under the point load (h × loss rate > 2
+    # there), where the node weights of the force sum no longer telescope: rows 1.. carry
+    # 0.9937 (measured), the same to round-off in every row below the limited ones.
+    r, a = outcome(write_scene, tmp_path, lateral="periodic", loads=(NORMAL(10.0, 1.0, width),),
+                   name="positive", **D)
+    assert_physical(r, a)
+    fz = a["row_force_z"]
+    assert abs(fz[0] - 1.0) < 1e-9 and abs(fz[1] - 1.0) < 0.01
+    assert np.max(np.abs(fz[1:] - fz[1])) < 1e-8
 
 
 @pytest.mark.parametrize("x, angle", [(1.5, 60.0), (18.5, 120.0), (10.0, 60.0), (10.0, 120.0)])
@@ -102,18 +137,51 @@ def test_loads_at_the_ends_of_the_cone_and_near_walls(write_scene, tmp_path, x, 
     assert abs(a["row_force_z"][0] - np.sin(np.radians(angle))) < SURFACE_FORCE
 
 
+@pytest.mark.parametrize("angle", [90.0, 60.0])
+def test_periodic_slab_under_a_net_load(write_scene, tmp_path, angle):
+    """Every row of a periodic slab carries the load, so far below it the field is the uniform
+    state carrying σ_bg + F/W; the bottom injects that state's upward chains (the default
+    ``boundary = "mean-load"``).  With the background's (``boundary = "background"``) the
+    normal load stalls at 57 % of the load on this 40 x 20 slab (exit 3 after ~600 Newton
+    steps, P5 < 0 at the free surface far from the load), the 60° load does not converge."""
+    r, a = outcome(write_scene, tmp_path, lateral="periodic", width=40.0, depth=20.0,
+                   spacing=0.5, loads=((20.0, 1.0, angle, 1.0),))
+    F = (np.cos(np.radians(angle)), np.sin(np.radians(angle)))
+    # the default scheme is not limited here (h r <= 1.9): round-off conservation
+    assert_physical(r, a, force_z=F[1], force_x=F[0])
+    with h5py.File(tmp_path / "out.h5") as f:
+        carrying = f.attrs["inflow_state"]
+    s = model.stress(carrying)
+    assert s["zz"] == pytest.approx(3.0 + F[1] / 40.0, abs=1e-12)
+    assert s["xz"] == pytest.approx(F[0] / 40.0, abs=1e-12)
+    # the bottom row sits at that state (x-spread: 1e-4 measured)
+    assert np.max(np.abs(a["P"][-1].mean(axis=0) - carrying)) < 1e-3
+
+
 @pytest.mark.parametrize("background", ['{family = "A", q = 0.5}', '{family = "B", q = 0.5}'])
 def test_anisotropic_backgrounds_below_one(write_scene, tmp_path, background):
     r, a = outcome(write_scene, tmp_path, background=background, lateral="periodic",
-                   loads=(NORMAL(10.0),), **D)
+                   loads=(NORMAL(10.0),), extra=SECOND_ORDER, **D)
     assert_physical(r, a, force_z=1.0)
+    # These backgrounds have loss rates up to 5.5 (A) and 5 (B): h r > 2 at h = 0.5, so the
+    # default scheme limits θ everywhere and by how much varies with the response; the row
+    # forces then drift with depth by up to 0.10 % (A) and 0.12 % (B) (measured)
+    r, a = outcome(write_scene, tmp_path, background=background, lateral="periodic",
+                   loads=(NORMAL(10.0),), name="positive", **D)
+    assert_physical(r, a)
+    assert np.max(np.abs(a["row_force_z"] - 1.0)) < 3e-3
 
 
 @pytest.mark.parametrize("family", ["A", "B"])
 def test_anisotropic_backgrounds_above_one(write_scene, tmp_path, family):
     bg = f'{{family = "{family}", q = 2.0}}'
     r, a = outcome(write_scene, tmp_path, background=bg, loads=(NORMAL(10.0),), **D)
-    assert r.returncode == 4 and "load continuation stalled" in r.stderr and a is None
+    # A: continuation stalls below 1 % of the load; B: it meets a negative incoming chain
+    # at the surface beside the load first
+    stalled = "load continuation stalled" in r.stderr
+    negative = "no physical solution on the loading path" in r.stderr
+    assert a is None and (r.returncode, stalled, negative) == (
+        (4, True, False) if family == "A" else (3, False, True)), r.stderr
     r, a = outcome(write_scene, tmp_path, background=bg, surface="inflow",
                    loads=(NORMAL(10.0),), **D)
     assert_physical(r, a)
@@ -133,15 +201,33 @@ def test_small_merge_weight(write_scene, tmp_path):
         assert np.allclose(f.attrs["background"], 10.0) and f["P"][...].min() > 0
 
 
-@pytest.mark.parametrize("effects, size", [(("splitting",), (20.0, 10.0)),
-                                           (("splitting", "merging"), (10.0, 5.0))])
-def test_zero_background_has_no_physical_state(write_scene, tmp_path, effects, size):
+@pytest.mark.parametrize("effects, size, spacing", [(("splitting",), (20.0, 10.0), 0.5),
+                                                    (("splitting",), (20.0, 10.0), 0.25),
+                                                    (("splitting", "merging"), (10.0, 5.0), 0.5)])
+def test_zero_background_has_no_physical_state(write_scene, tmp_path, effects, size, spacing):
+    """Nothing absorbs about the zero background, so the solver uses MUMPS LU from the start
+    (the multigrid stopped at ksp_max_it on 20 x 10 at spacing 0.25) and says so."""
     r, a = outcome(write_scene, tmp_path, effects=effects, background='"zero"',
-                   width=size[0], depth=size[1], spacing=0.5,
-                   loads=(NORMAL(size[0] / 2, 0.1),))
-    assert r.returncode == 3
+                   width=size[0], depth=size[1], spacing=spacing,
+                   loads=(NORMAL(size[0] / 2, 0.5),))
+    assert r.returncode == 3, r.stderr
     assert "negative chain density" in r.stderr and "x =" in r.stderr and "z =" in r.stderr
+    assert "direct solve: the background does not absorb" in r.stdout
     assert not a["physical"] and a["P"].min() == a["min_density"]    # one of its values
+
+
+def test_zero_background_with_merging_stops_at_the_first_negative_state(write_scene, tmp_path):
+    """20 x 10 at spacing 0.25, force 0.5: Newton fails at the full load, load continuation
+    solves 10 % of it, whose state is already negative (measured -0.046, chain 4 at x = 15,
+    z = 0), and stops: the loading path leaves the physical states (exit 3, no file)."""
+    r, a = outcome(write_scene, tmp_path, background='"zero"', width=20.0, depth=10.0,
+                   spacing=0.25, loads=(NORMAL(10.0, 0.5),))
+    assert r.returncode == 3 and a is None
+    assert "no physical solution on the loading path: at 10 % of the load" in r.stderr
+    assert "negative chain density" in r.stderr and "x =" in r.stderr
+    # both lattices of grid sequencing (spacing 0.5 and 0.25) stop there: measured 22 Newton
+    # steps in all, where the multigrid and continuation down to 1e-4 took several hundred
+    assert r.stdout.count("  step ") < 60
 
 
 @pytest.mark.parametrize("loads", [(NORMAL(9.5), NORMAL(10.5)),

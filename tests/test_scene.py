@@ -6,11 +6,13 @@ import dataclasses
 import math
 import tomllib
 
+import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from fcm_petsc import model, scene
 from fcm_petsc.geometry import lattice_shape
+from fcm_petsc.problem import Problem
 from fcm_petsc.scene import (SceneError, estimate_memory_bytes, load_scene, parse_scene,
                              scene_from_dict)
 
@@ -105,9 +107,9 @@ def test_defaults_are_filled_in():
     s = _read(MINIMAL)
     assert (s.domain.lateral, s.domain.surface) == ("open", "traction")
     assert s.model == scene.Model(("splitting", "merging"), 1.0, False, (1.0,) * 6, "isotropic")
-    assert (s.loads, s.numerics.scheme, s.solver, s.output.file) == ((), "second-order", {}, None)
+    assert (s.loads, s.numerics.scheme, s.solver, s.output.file) == ((), "positive", {}, None)
     written = tomllib.loads(s.to_toml())
-    assert set(written["domain"]) == {"width", "depth", "spacing", "lateral", "surface"}
+    assert set(written["domain"]) == {"width", "depth", "spacing", "lateral", "surface", "boundary"}
     assert set(written["model"]) == {"effects", "merge_weight", "linearize", "background"}
 
 
@@ -172,6 +174,38 @@ def test_anisotropic_families_accepted_with_merging_at_unit_weight():
         assert s.model.background == tuple(model.family_background(family, 3.0))
     explicit = [float(p) for p in model.family_background("A", 2.0)]
     assert _read(MINIMAL + f"[model]\nbackground = {explicit}\n").model.background_spec == explicit
+
+
+PERIODIC = "[domain]\nwidth = 40\ndepth = 20\nspacing = 0.5\nlateral = \"periodic\"\n"
+ONE_LOAD = "[[loads]]\nx = 20.0\nforce = 1.0\nwidth = 1.0\n"
+
+
+def test_a_loaded_periodic_traction_slab_gets_the_mean_load_boundary():
+    s = _read(PERIODIC + ONE_LOAD)
+    assert s.domain.boundary == "mean-load"
+    assert parse_scene(s.to_toml()) == s
+    # the uniform state carrying σ_zz,bg + F/W = 3 + 1/40: family B with a + 1/a = 2 + 1/60
+    P = Problem.from_scene(s).inflow_state
+    a = P[1]
+    assert a < 1 and a + 1 / a == pytest.approx(2 + 1 / 60, rel=1e-14)
+    np.testing.assert_allclose(P, [1, a, a, 1, 1 / a, 1 / a], rtol=1e-13)
+    # no load, open sides, the inflow surface or the linearised model: the background's
+    for text in (PERIODIC, MINIMAL + ONE_LOAD.replace("20.0", "5.0"),
+                 PERIODIC + 'surface = "inflow"\n' + ONE_LOAD,
+                 PERIODIC + "[model]\nlinearize = true\n" + ONE_LOAD):
+        assert _read(text).domain.boundary == "background"
+
+
+@pytest.mark.parametrize("text, message", [
+    (PERIODIC + 'surface = "inflow"\nboundary = "mean-load"\n', "needs the traction surface"),
+    (PERIODIC + 'boundary = "mean-load"\n[model]\nlinearize = true\n' + ONE_LOAD,
+     "needs the nonlinear model"),
+    (PERIODIC + '[model]\nbackground = "zero"\n' + ONE_LOAD,
+     r"\(the default on a loaded periodic slab\) no non-negative uniform state"),
+])
+def test_mean_load_boundary_is_refused_where_it_cannot_be(text, message):
+    with pytest.raises(SceneError, match=message):
+        _read(text)
 
 
 @pytest.mark.parametrize("name", ["second-order", "first-order", "positive"])
@@ -415,7 +449,10 @@ def _valid_scene_dicts(draw) -> dict:
     return {
         "domain": {"width": width, "depth": draw(st.floats(1.0, 1e3)),
                    "spacing": draw(st.floats(1e-3, 0.25)), "lateral": lateral,
-                   "surface": draw(st.sampled_from(scene.SURFACES))},
+                   "surface": draw(st.sampled_from(scene.SURFACES)),
+                   # (always allowed; "mean-load", the default on loaded periodic slabs, is
+                   # refused where no uniform state carries the mean load: tested apart)
+                   "boundary": "background"},
         "model": {"effects": effects, "merge_weight": merge_weight,
                   "linearize": draw(st.booleans()), "background": draw(st.one_of(backgrounds))},
         "loads": draw(st.lists(load, max_size=3)),

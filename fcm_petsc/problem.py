@@ -22,10 +22,26 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import model
+from .uniform import carrying_state
 
 SQRT3 = math.sqrt(3.0)
 SURFACE_CHAINS = (4, 5)
 SURFACE_PARTNER = {4: 1, 5: 2}
+
+
+def net_force(loads) -> tuple[float, float]:
+    """Total force ``(Σ F cos α, Σ F sin α)`` in (x, z) of ``loads``, per unit length."""
+    fx = sum(ld.force * math.cos(math.radians(ld.angle)) for ld in loads)
+    fz = sum(ld.force * math.sin(math.radians(ld.angle)) for ld in loads)
+    return fx, fz
+
+
+def mean_load_state(background: np.ndarray, merge_weight: float, loads,
+                    period: float) -> np.ndarray | None:
+    """The uniform state carrying the background's stress plus the mean load ``F / period``
+    (None if there is no non-negative one): `fcm_petsc.uniform.carrying_state`."""
+    fx, fz = net_force(loads)
+    return carrying_state(background, merge_weight, fz / period, fx / period)
 
 
 def load_profile(x_surface: np.ndarray, spacing: float, x0: float, width: float,
@@ -53,6 +69,8 @@ class Problem:
 
     ``background`` is the uniform state; when ``linearized`` the unknown is the
     perturbation ``p = P - background`` and the source is ``A p`` with ``A = dS/dP`` there.
+    ``boundary``, if given, is the uniform state whose densities enter through the bottom
+    and the open sides (scene ``boundary = "mean-load"``); otherwise the background's do.
     """
     background: np.ndarray
     merge_weight: float
@@ -60,12 +78,16 @@ class Problem:
     linearized: bool
     surface: str
     loads: tuple  # of objects with x, force, angle (degrees), width
+    boundary: np.ndarray | None = None
 
     @classmethod
     def from_scene(cls, scene) -> "Problem":
-        m = scene.model
-        return cls(np.asarray(m.background, dtype=float), float(m.merge_weight), m.merging,
-                   bool(m.linearize), scene.domain.surface, tuple(scene.loads))
+        m, d = scene.model, scene.domain
+        background = np.asarray(m.background, dtype=float)
+        boundary = (mean_load_state(background, float(m.merge_weight), scene.loads, d.period)
+                    if d.boundary == "mean-load" else None)
+        return cls(background, float(m.merge_weight), m.merging, bool(m.linearize), d.surface,
+                   tuple(scene.loads), boundary)
 
     # -- equations -----------------------------------------------------------------------
     @property
@@ -108,9 +130,15 @@ class Problem:
 
     # -- boundary data -------------------------------------------------------------------
     @property
-    def inflow_state(self) -> np.ndarray:
-        """What enters through the bottom and the sides (in the unknown's terms)."""
+    def unloaded_state(self) -> np.ndarray:
+        """The background in the unknown's terms (zero when linearised)."""
         return np.zeros(model.NDIR) if self.linearized else self.background
+
+    @property
+    def inflow_state(self) -> np.ndarray:
+        """What enters through the bottom and the sides (in the unknown's terms): the
+        background, or the ``boundary`` state."""
+        return self.unloaded_state if self.boundary is None else self.boundary
 
     @property
     def surface_coupling(self) -> float:
@@ -119,14 +147,12 @@ class Problem:
 
     def applied_force(self) -> tuple[float, float]:
         """Total applied force ``(Σ F cos α, Σ F sin α)`` in (x, z), per unit length."""
-        fx = sum(ld.force * math.cos(math.radians(ld.angle)) for ld in self.loads)
-        fz = sum(ld.force * math.sin(math.radians(ld.angle)) for ld in self.loads)
-        return fx, fz
+        return net_force(self.loads)
 
     def surface_rhs(self, x_surface: np.ndarray, spacing: float,
                     period: float | None) -> dict[int, np.ndarray]:
         """``b_4, b_5`` at every surface node ``x_surface`` (the whole row, on every rank)."""
-        base = self.inflow_state
+        base = self.unloaded_state
         g = [load_profile(x_surface, spacing, ld.x, ld.width, period) for ld in self.loads]
         if self.surface == "traction":
             s = model.stress(base)

@@ -25,10 +25,13 @@ from fcm_petsc.errors import SceneError, one_line
 from fcm_petsc.geometry import ROW_FACTOR, lattice_shape
 from fcm_petsc.numerics import SCHEMES, SURFACES
 from fcm_petsc.options import FCM_OPTIONS
+from fcm_petsc.problem import mean_load_state, net_force
 
 #: Terms of the source ``S(P)`` a scene may switch on, in canonical order.
 EFFECTS = ("splitting", "merging")
 LATERAL = ("open", "periodic")
+#: What enters through the bottom (and open sides): see `Domain`.
+BOUNDARIES = ("background", "mean-load")
 #: Peak memory of the solver per lattice node (measured), see `estimate_memory_bytes`.
 BYTES_PER_NODE = 16384
 
@@ -47,7 +50,13 @@ class Domain:
 
     ``width``, ``depth`` and the node ``spacing`` along x are in λ; ``lateral`` is ``"open"`` or
     ``"periodic"`` (period = width); ``surface`` is the top condition, ``"traction"`` or
-    ``"inflow"``.
+    ``"inflow"``; ``boundary`` what enters through the bottom and open sides:
+    ``"background"`` (the background's densities) or ``"mean-load"`` (traction surface,
+    nonlinear model: those of the uniform state that carries the background's stress plus
+    the mean load, total force / `period`, see `fcm_petsc.uniform`).  On a periodic slab the
+    field far below the loads is that state (every row carries the load), so there
+    "mean-load" is the default when the loads are not zero; with open sides it is a choice
+    of supports.
     """
 
     width: float
@@ -55,6 +64,12 @@ class Domain:
     spacing: float
     lateral: str = "open"
     surface: str = "traction"
+    boundary: str = "background"
+
+    @property
+    def period(self) -> float:
+        """The width the loads spread over: the lattice period, or the width if open (λ)."""
+        return self.shape[1] * self.spacing if self.periodic else self.width
 
     @property
     def periodic(self) -> bool:
@@ -203,21 +218,23 @@ def scene_from_dict(d: dict, source: str = "<dict>") -> Scene:
         if name not in _TABLES:
             raise SceneError(f"{source}: [{_key(name)}]: unknown table"
                              + _hint(name, _TABLES, _title, "expected tables"))
-    domain = _read_domain(_Table(source, "[domain]", d.get("domain", {}),
-                                 ("width", "depth", "spacing", "lateral", "surface")))
+    domain_table = _Table(source, "[domain]", d.get("domain", {}),
+                          ("width", "depth", "spacing", "lateral", "surface", "boundary"))
+    domain = _read_domain(domain_table)
     model = _read_model(_Table(source, "[model]", d.get("model", {}),
                                ("effects", "merge_weight", "linearize", "background")))
     loads = d.get("loads", [])
     if not isinstance(loads, list):
         raise SceneError(f"{source}: [[loads]]: must be an array of tables, got {_kind(loads)}")
+    loads = tuple(_read_load(_Table(source, f"[[loads]] #{i}", load,
+                                    ("x", "force", "angle", "width")), domain)
+                  for i, load in enumerate(loads, start=1))
     numerics = _Table(source, "[numerics]", d.get("numerics", {}), ("scheme",))
     output = _Table(source, "[output]", d.get("output", {}), ("file",))
     return Scene(
-        domain=domain,
+        domain=_read_boundary(domain_table, domain, model, loads),
         model=model,
-        loads=tuple(_read_load(_Table(source, f"[[loads]] #{i}", load,
-                                      ("x", "force", "angle", "width")), domain)
-                    for i, load in enumerate(loads, start=1)),
+        loads=loads,
         numerics=Numerics(scheme=numerics.string("scheme", SCHEMES[0], SCHEMES)),
         solver=_read_solver(source, d.get("solver", {})),
         output=Output(file=_read_output_file(output)),
@@ -301,6 +318,34 @@ def _read_domain(t: _Table) -> Domain:
                       f"{' with periodic sides' if domain.periodic else ''} "
                       f"(spacing at most about {limit:.3g})")
     return domain
+
+
+def _read_boundary(t: _Table, domain: Domain, model: Model, loads: tuple["Load", ...]) -> Domain:
+    """``domain`` with its ``boundary``: "mean-load" by default on a loaded periodic slab with
+    the traction surface and the nonlinear model, checked to have a carrying state."""
+    nonlinear = model.merging and not model.linearize
+    loaded = any(load.force > 0 for load in loads)
+    default = ("mean-load" if domain.periodic and domain.surface == "traction" and nonlinear
+               and loaded else "background")
+    boundary = t.string("boundary", default, BOUNDARIES)
+    if boundary == "mean-load":
+        t.require("boundary", boundary, domain.surface == "traction",
+                  "needs the traction surface (an inflow surface does not fix the force it "
+                  "transmits)")
+        t.require("boundary", boundary, nonlinear,
+                  "needs the nonlinear model with merging (the uniform states of splitting "
+                  "alone or of the linearisation carry no extra stress)")
+        state = mean_load_state(np.asarray(model.background), model.merge_weight, loads,
+                                domain.period)
+        fx, fz = net_force(loads)
+        t.require("boundary", boundary, state is not None,
+                  ("(the default on a loaded periodic slab) " if "boundary" not in t.data
+                   else "") + "no non-negative uniform state near the background carries its "
+                  f"stress plus the mean load (F_x, F_z)/W = ({fx / domain.period:.4g}, "
+                  f"{fz / domain.period:.4g})" + (": far below the loads a periodic slab must "
+                                                  "sit at such a state, so this one has no "
+                                                  "steady state" if domain.periodic else ""))
+    return dataclasses.replace(domain, boundary=boundary)
 
 
 def _read_model(t: _Table) -> Model:

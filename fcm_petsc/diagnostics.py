@@ -1,5 +1,11 @@
 """Checks of a solution: finiteness, the minimum density, force balance row by row.
 
+Force balance is reported against what the surface row actually transmits, not the applied
+force: with the traction surface the two agree to round-off, with the inflow surface the
+outgoing chains cancel much of the load, so only the transmitted force is a reference for
+the rows below.  On a periodic slab every row carries it (round-off, for the trapezoidal
+scheme); with open sides the side walls take the rest, reported as ``wall_force``.
+
 Each function works on this rank's owned block and reduces over the communicator, so every
 rank gets the same answer.
 """
@@ -27,17 +33,28 @@ class Diagnostics:
     physical: bool
     row_force_z: np.ndarray          # h Σ_i (σ_zz - σ_zz,bg) per row, shape (nz,)
     row_force_x: np.ndarray          # h Σ_i (σ_xz - σ_xz,bg) per row
-    force_balance_deviation: float   # max over rows of |row force - applied force|
+    force_balance_deviation: float   # max over rows of |row force - surface row force|
+    applied_force: tuple[float, float]   # (F_x, F_z) of the loads
+    surface_force: tuple[float, float]   # (x, z) force the surface row transmits
+    wall_force: tuple[float, float]      # surface row force - bottom row force
+    periodic: bool
 
     def message(self) -> str:
-        x, z, k = self.min_location
-        return (f"negative chain density {self.min_density:.3e} (chain {k} at x = {x:.4g}, "
-                f"z = {z:.4g}): the solution is unphysical")
+        return _negative(self.min_density, self.min_location) + ": the solution is unphysical"
+
+    def force_summary(self) -> str:
+        """One phrase: the force through the surface row and where it goes below."""
+        (ax, az), (sx, sz), (wx, wz) = self.applied_force, self.surface_force, self.wall_force
+        text = (f"surface row carries force (x, z) = ({sx:.4g}, {sz:.4g}) of ({ax:.4g}, "
+                f"{az:.4g}) applied")
+        if self.periodic:
+            return text + f", every row within {self.force_balance_deviation:.2e} of it"
+        return text + (f", the side walls take ({wx:.4g}, {wz:.4g}) of it by the bottom "
+                       f"(at most {self.force_balance_deviation:.4g} by any row)")
 
 
-def check(lattice: Lattice, P: np.ndarray, background: np.ndarray,
-          applied: tuple[float, float]) -> Diagnostics:
-    """Diagnostics of owned densities ``P`` ``(ny, nx, 6)``; ``applied = (F_x, F_z)``."""
+def _extremes(lattice: Lattice, P: np.ndarray):
+    """Finiteness, the minimum density with its place ``(x, z, k)``, the maximum density."""
     mpi = lattice.da.getComm().tompi4py()
     finite = bool(mpi.allreduce(bool(np.isfinite(P).all()), op=MPI.LAND))
     flat = P.reshape(-1, model.NDIR)
@@ -51,6 +68,27 @@ def check(lattice: Lattice, P: np.ndarray, background: np.ndarray,
     max_density = float(mpi.allreduce(float(np.nanmax(flat)) if flat.size else -np.inf,
                                       op=MPI.MAX))
     physical = finite and min_density >= -NEGATIVE_TOLERANCE * max(1.0, max_density)
+    return finite, min_density, min_location, max_density, physical
+
+
+def negative_density(lattice: Lattice, P: np.ndarray) -> str:
+    """"" if owned densities ``P`` are finite and non-negative, else what and where."""
+    finite, min_density, min_location, _, physical = _extremes(lattice, P)
+    if physical:
+        return ""
+    return _negative(min_density, min_location) if finite else "non-finite chain densities"
+
+
+def _negative(min_density: float, location: tuple[float, float, int]) -> str:
+    x, z, k = location
+    return f"negative chain density {min_density:.3e} (chain {k} at x = {x:.4g}, z = {z:.4g})"
+
+
+def check(lattice: Lattice, P: np.ndarray, background: np.ndarray,
+          applied: tuple[float, float]) -> Diagnostics:
+    """Diagnostics of owned densities ``P`` ``(ny, nx, 6)``; ``applied = (F_x, F_z)``."""
+    mpi = lattice.da.getComm().tompi4py()
+    finite, min_density, min_location, max_density, physical = _extremes(lattice, P)
 
     s, s_bg = model.stress(P), model.stress(background)
     fz, fx = np.zeros(lattice.nz), np.zeros(lattice.nz)
@@ -58,7 +96,9 @@ def check(lattice: Lattice, P: np.ndarray, background: np.ndarray,
     fz[b.ys:b.ye] = lattice.h * (s["zz"] - s_bg["zz"]).sum(axis=1)
     fx[b.ys:b.ye] = lattice.h * (s["xz"] - s_bg["xz"]).sum(axis=1)
     fz, fx = mpi.allreduce(fz), mpi.allreduce(fx)
-    deviation = float(max(np.max(np.abs(fz - applied[1])), np.max(np.abs(fx - applied[0]))))
+    deviation = float(max(np.max(np.abs(fz - fz[0])), np.max(np.abs(fx - fx[0]))))
     return Diagnostics(finite, min_density, min_location, max_density, physical, fz, fx,
-                       deviation)
+                       deviation, (float(applied[0]), float(applied[1])),
+                       (float(fx[0]), float(fz[0])),
+                       (float(fx[0] - fx[-1]), float(fz[0] - fz[-1])), lattice.periodic)
 

@@ -108,6 +108,10 @@ class RootAttributes:
                        required=True)
     background: np.ndarray = _item("float64", "uniform background densities P_k", (model.NDIR,),
                                    True)
+    inflow_state: np.ndarray = _item(
+        "float64", "densities entering through the bottom and open sides: the background's, or "
+        "with `boundary = \"mean-load\"` the uniform state carrying the mean load", (model.NDIR,),
+        default_factory=lambda: np.full(model.NDIR, np.nan))
     directions: np.ndarray = _item(
         "float64", "unit vectors n_k = (cos θ_k, −sin θ_k), θ_k = 60° k, in (x, z)",
         (model.NDIR, 2), True, default_factory=model.DIRECTIONS.copy)
@@ -166,7 +170,16 @@ class SolverAttributes:
                                              (3,))
     max_density: float = _item("float64", "largest chain density")
     force_balance_deviation: float = _item(
-        "float64", "largest |row force − applied force| over the rows, either component")
+        "float64", "largest |row force − surface row force| over the rows, either component "
+        "(files before `surface_force` was written: − applied force)")
+    surface_force: np.ndarray = _item(
+        "float64", "force (x, z) the surface row transmits, h Σ_i (σ − σ_bg): the applied force "
+        "with the traction surface, what the outgoing chains leave of it with the inflow one",
+        (2,), default_factory=lambda: np.full(2, np.nan))
+    wall_force: np.ndarray = _item(
+        "float64", "surface row force − bottom row force (x, z): what the side walls take "
+        "(open sides; round-off on a periodic slab)", (2,),
+        default_factory=lambda: np.full(2, np.nan))
     multigrid: str = _item("string", "the multigrid hierarchy, one line per level")
     levels: int = _item("int64", "lattices solved on: the grid-sequencing ones and the fine one",
                         default=1)
@@ -182,8 +195,13 @@ class SolverAttributes:
 class SolverSeries:
     """The datasets of group `SOLVER`."""
     residual_history: np.ndarray = _item(
-        "float64", "‖F‖₂ before each Newton step and after the last (the attempts of a load "
-        "continuation one after the other); for a linear scene, after its solve", ("n",), True)
+        "float64", "‖F‖₂ before each Newton step and after the last of each SNES solve (the "
+        "attempts of a load continuation one after the other, each once); for a linear scene, "
+        "after its solve", ("n",), True)
+    residual_solve: np.ndarray = _item(
+        "int64", "the SNES solve each `residual_history` entry belongs to: 0 the full-load "
+        "attempt, i the i-th load-continuation step", ("n",),
+        default_factory=lambda: np.zeros(0, dtype=np.int64))
     linear_iterations_per_step: np.ndarray = _item("int64", "Krylov iterations of each step",
                                                    ("n",))
     row_force_z: np.ndarray = _item("float64", "normal force through each row, "

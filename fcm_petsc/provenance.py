@@ -1,4 +1,5 @@
-"""Where a result came from and what it ran on: the commit of the code, the memory free."""
+"""Where a result came from and what it ran on: the commit of the code, the memory free, the
+ranks sharing a node."""
 from __future__ import annotations
 
 import subprocess
@@ -30,3 +31,13 @@ def available_memory_bytes() -> int | None:
     except OSError:
         pass
     return None
+
+
+def ranks_on_node(comm) -> int:
+    """How many ranks of the mpi4py communicator ``comm`` share this rank's node (collective)."""
+    from mpi4py import MPI
+    node = comm.Split_type(MPI.COMM_TYPE_SHARED)
+    try:
+        return node.size
+    finally:
+        node.Free()

@@ -13,7 +13,6 @@ from typing import Callable
 
 import numpy as np
 import petsc4py
-from mpi4py import MPI
 from petsc4py import PETSc
 
 from . import __version__
@@ -25,7 +24,7 @@ from .layout import RootAttributes, SolverAttributes, SolverSeries
 from .options import check_fcm_options
 from .output import check_writable, write
 from .problem import Problem
-from .provenance import available_memory_bytes, git_commit
+from .provenance import available_memory_bytes, git_commit, ranks_on_node
 from .scene import Scene, estimate_memory_bytes, load_scene
 from .solver import SolveStats, solve
 
@@ -64,9 +63,7 @@ def check_memory(scene: Scene, comm: PETSc.Comm) -> None:
     what this job's nodes have available."""
     mpi = comm.tompi4py()
     need_per_rank = estimate_memory_bytes(scene) / mpi.size
-    node = mpi.Split_type(MPI.COMM_TYPE_SHARED)
-    ranks_here = node.size
-    node.Free()
+    ranks_here = ranks_on_node(mpi)
     available = available_memory_bytes()
     if available and need_per_rank * ranks_here > available:
         nz, nx = scene.domain.shape
@@ -114,6 +111,7 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     write(path, lattice, P, _root_attributes(scene, problem, lattice, stats.options, initial_guess),
           _solver_attributes(stats, diag),
           SolverSeries(residual_history=stats.residual_history,
+                       residual_solve=stats.residual_solve,
                        linear_iterations_per_step=stats.linear_iterations_per_step,
                        row_force_z=diag.row_force_z, row_force_x=diag.row_force_x,
                        level_unknowns=[s.unknowns for s in stats.levels],
@@ -123,8 +121,8 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     log(f"{'converged' if stats.converged else 'not converged'} ({stats.reason}): "
         f"{stats.newton_iterations} Newton steps, {stats.linear_iterations} linear iterations, "
         f"{lattice.unknowns:,} unknowns, setup {stats.setup_seconds:.2f} s, solve "
-        f"{stats.solve_seconds:.2f} s on the fine lattice; {_all_levels(stats)}; min density {diag.min_density:.4g}, force balance "
-        f"deviation {diag.force_balance_deviation:.2e}, wrote {path}")
+        f"{stats.solve_seconds:.2f} s on the fine lattice; {_all_levels(stats)}; min density "
+        f"{diag.min_density:.4g}, {diag.force_summary()}, wrote {path}")
     return RunResult(scene, path, stats, diag)
 
 
@@ -136,6 +134,7 @@ def _root_attributes(scene: Scene, problem: Problem, lattice: Lattice,
     return RootAttributes(
         scene=scene.to_toml(),
         background=problem.background,
+        inflow_state=problem.total_density(problem.inflow_state),
         spacing=lattice.h, nx=lattice.nx, nz=lattice.nz,
         width=scene.domain.width, depth=scene.domain.depth,
         lateral=scene.domain.lateral, surface=scene.domain.surface,
@@ -169,6 +168,7 @@ def _solver_attributes(stats: SolveStats, diag: Diagnostics) -> SolverAttributes
         min_density_location=diag.min_location,
         max_density=diag.max_density,
         force_balance_deviation=diag.force_balance_deviation,
+        surface_force=np.asarray(diag.surface_force), wall_force=np.asarray(diag.wall_force),
         multigrid=stats.multigrid,
         levels=len(stats.levels),
         newton_iterations_all_levels=stats.newton_iterations_all_levels,

@@ -25,7 +25,11 @@ from postprocess.synthetic import write_response
 ADDED_SINCE_FIXTURES = {"solver@levels", "solver@newton_iterations_all_levels",
                         "solver@linear_iterations_all_levels", "solver@wall_seconds",
                         "solver/level_unknowns", "solver/level_newton_iterations",
-                        "solver/level_linear_iterations", "solver/level_seconds"}
+                        "solver/level_linear_iterations", "solver/level_seconds",
+                        "@inflow_state", "solver@surface_force", "solver@wall_force",
+                        "solver/residual_solve"}
+#: Scene keys a scene as solved states since the fixtures were written: (table, key).
+SCENE_KEYS_SINCE_FIXTURES = {("domain", "boundary")}
 #: Root attributes that say when, how and by what the file was made, not what it holds.
 PROVENANCE = {"created", "command_line", "git_commit", "initial_guess", "fcm_petsc_version",
               "petsc_version", "petsc4py_version", "mpi4py_version", "h5py_version",
@@ -75,8 +79,12 @@ def test_a_file_written_now_has_the_layout_of_one_written_before(name, tmp_path)
             assert np.array_equal(new.attrs[key], old.attrs[key]), key
         assert np.array_equal(new["x"], old["x"]) and np.array_equal(new["z"], old["z"])
     before, now = read_output(old_path), read_output(out)
-    assert now.scene == before.scene
-    assert now.provenance.keys() == before.provenance.keys()
+    scene_now = {table: {k: v for k, v in keys.items()
+                         if (table, k) not in SCENE_KEYS_SINCE_FIXTURES}
+                 if isinstance(keys, dict) else keys for table, keys in now.scene.items()}
+    assert scene_now == before.scene
+    root_added = {k.lstrip("@") for k in ADDED_SINCE_FIXTURES if k.startswith("@")}
+    assert now.provenance.keys() - root_added == before.provenance.keys()
     assert now.solver.keys() >= before.solver.keys()
     # Both solves converged to |F| < 1e-12 on a lattice of 1000 unknowns whose Jacobian is well
     # conditioned (an M-matrix-like transport operator): solutions agree far below 1e-9.
@@ -104,7 +112,7 @@ def test_the_layout_tables_name_everything_fcm_run_writes(name):
         added = {k.replace("@", "/").split("/")[-1] for k in ADDED_SINCE_FIXTURES}
         assert sorted(datasets) == sorted(e.name for e in layout.DATASETS
                                           if e.name.split("/")[-1] not in added)
-        assert sorted(f.attrs) == sorted(e.name for e in layout.ROOT)
+        assert sorted(f.attrs) == sorted(e.name for e in layout.ROOT if e.name not in added)
         assert sorted(f[layout.SOLVER].attrs) == sorted(e.name for e in layout.SOLVER_ATTRIBUTES
                                                         if e.name not in added)
         nz, nx = int(f.attrs["nz"]), int(f.attrs["nx"])

@@ -6,7 +6,9 @@ breaks escaped) naming the problem.  :data:`EXIT_STATUSES` is the table of statu
 ``python -m fcm_petsc.errors --markdown`` writes ``docs/exit-codes.md`` from it.
 
 A negative density in a converged solution is a result, not an error: the run writes its
-files with ``physical = false`` and exits with :data:`EXIT_UNPHYSICAL`.  No PETSc here
+files with ``physical = false`` and exits with :data:`EXIT_UNPHYSICAL`.  So does, with no
+file, a load continuation that meets a negative steady state before the full load
+(:class:`UnphysicalPathError`).  No PETSc here
 (:meth:`PetscError.from_petsc` reads a ``petsc4py.PETSc.Error`` it is given).
 """
 from __future__ import annotations
@@ -26,8 +28,9 @@ EXIT_PETSC = 6
 EXIT_STATUSES: dict[int, str] = {
     EXIT_OK: "converged, every density non-negative: files written",
     EXIT_USAGE: "bad usage or input, or a scene too large for the job: nothing written",
-    EXIT_UNPHYSICAL: "converged, but a density is negative beyond round-off: files written "
-                     "with physical = false",
+    EXIT_UNPHYSICAL: "unphysical: converged, but a density is negative beyond round-off (files "
+                     "written with physical = false), or load continuation met a negative "
+                     "steady state before the full load (nothing written)",
     EXIT_NOT_CONVERGED: "not converged: nothing written",
     EXIT_OUTPUT: "the output could not be written: nothing left behind",
     EXIT_PETSC: "PETSc reported an error (its code and message on the error line): "
@@ -85,6 +88,12 @@ class SolveError(FcmError):
         self.stats = stats
 
 
+class UnphysicalPathError(SolveError):
+    """Load continuation converged at a fraction of the load to a state with a negative
+    density: the loading path leaves the physical states before the full load."""
+    exit_status = EXIT_UNPHYSICAL
+
+
 class OutputError(FcmError):
     """An output file could not be written."""
     exit_status = EXIT_OUTPUT
@@ -136,7 +145,7 @@ def markdown() -> str:
     for status, meaning in EXIT_STATUSES.items():
         names = ", ".join(f"`{c.__name__}`" for c in classes if c.exit_status == status)
         if status == EXIT_UNPHYSICAL:
-            names = "none: a result, not an error"
+            names = f"none for a converged result; {names} for a loading path"
         rows.append(f"| {status} | {meaning} | {names} |")
     return "\n".join([
         "# fcm-run exit statuses",

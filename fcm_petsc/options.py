@@ -135,6 +135,10 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
               "most Newton solves in a load continuation (0: no continuation)", minimum=0),
     FcmOption("fcm_continuation_newton_steps", int, 20,
               "most Newton steps of one load-continuation solve", minimum=1),
+    FcmOption("fcm_direct_fallback", int, 1,
+              "MUMPS LU where the multigrid cannot solve: from the start where the background "
+              "does not absorb (the zero background), else once a linear solve failed (0: off)",
+              choices=(0, 1)),
 )}
 
 

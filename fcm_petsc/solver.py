@@ -18,9 +18,11 @@ from petsc4py import PETSc
 
 from . import events
 from .assembly import Discretisation
+from .diagnostics import negative_density
+from .direct import background_grows, direct_failure, switch_to_direct
 from .lattice import Lattice
 from .multigrid import LatticeMultigrid, coarse_lattice, interpolation
-from .errors import SolveError
+from .errors import SolveError, UnphysicalPathError
 from .options import (COARSE_PREFIX, coarse_options, fcm_option, options_in_force,
                       solver_options, unused_options)
 from .problem import Problem
@@ -67,12 +69,14 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
 
 
 def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStats",
-                      log) -> bool:
+                      log, unphysical: Callable[[PETSc.Vec], str]) -> bool:
     """Load continuation: reach the full load through solved fractions of it.
 
     Each step starts Newton from the last converged state; a failed step is retried with a
     quarter of the increment, a successful one doubles it.  ``-fcm_continuation_steps``
     bounds the number of attempts, ``-fcm_continuation_min_step`` the smallest increment.
+    A converged fraction whose state is unphysical (``unphysical(X)`` says why) ends it: the
+    loading path has left the physical states.
     """
     done, step = 0.0, float(fcm_option("fcm_continuation_first_step"))
     min_step = float(fcm_option("fcm_continuation_min_step"))
@@ -88,6 +92,9 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
             X.copy(last)
             if done >= 1.0:
                 return True
+            stats.unphysical = unphysical(X)
+            if stats.unphysical:
+                break
         else:
             step *= 0.25
             if step < min_step:
@@ -109,6 +116,8 @@ class SolveStats:
     linear_iterations: int = 0
     linear_iterations_per_step: list[int] = field(default_factory=list)
     residual_history: list[float] = field(default_factory=list)
+    residual_solve: list[int] = field(default_factory=list)  # the solve of each entry
+    solves: int = 0              # SNES solves: the full-load attempt, then continuation steps
     final_residual: float = float("nan")
     setup_seconds: float = 0.0
     solve_seconds: float = 0.0
@@ -119,6 +128,8 @@ class SolveStats:
     options: dict[str, str] = field(default_factory=dict)   # every option in force
     continuation: list[tuple[float, bool]] = field(default_factory=list)  # (load factor, ok)
     load_reached: float = 1.0    # fraction of the load solved when continuation gave up
+    unphysical: str = ""         # why the state at load_reached is unphysical (if it is)
+    direct_fallback: str = ""    # "MUMPS LU" where the multigrid was replaced, or why LU failed
     coarser: list["SolveStats"] = field(default_factory=list)  # grid sequencing, coarsest first
 
     @property
@@ -187,10 +198,16 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
                "Newton found no solution nearby: a load the surface condition cannot carry?")
         stalled = (f"; load continuation stalled at {100 * s.load_reached:.3g} % of the load "
                    f"after {len(s.continuation)} steps ({why})" if s.continuation else "")
+        if s.unphysical:
+            raise UnphysicalPathError(
+                f"no physical solution on the loading path: at {100 * s.load_reached:.3g} % of "
+                f"the load (continuation step {len(s.continuation)}, {s.newton_iterations} "
+                f"Newton steps) the steady state already has a {s.unphysical}", s)
+        fallback = "" if s.direct_fallback in ("", "MUMPS LU") else f"; {s.direct_fallback}"
         raise SolveError(
             f"solver did not converge: SNES {s.reason}, linear solver {s.linear_reason}, "
             f"{s.newton_iterations} Newton steps, {s.linear_iterations} linear "
-            f"iterations, last residual {s.final_residual:.3e}{stalled}", s)
+            f"iterations, last residual {s.final_residual:.3e}{stalled}{fallback}", s)
     return solution
 
 
@@ -242,6 +259,10 @@ class NewtonSolver:
         self.ksp = self.snes.getKSP()
         self.pc = self.ksp.getPC()
         self.mg = None
+        if self.pc.getType() == PETSc.PC.Type.MG and background_grows(problem) and \
+                switch_to_direct(self.ksp, self.J, "the background does not absorb, which "
+                                 "the multigrid cannot handle", log):
+            self.stats.direct_fallback = self.stats.multigrid = "MUMPS LU"
         if self.pc.getType() == PETSc.PC.Type.MG:
             self.mg = LatticeMultigrid(self.disc, int(fcm_option("fcm_mg_max_levels")),
                                        int(fcm_option("fcm_mg_coarse_nodes")),
@@ -251,7 +272,7 @@ class NewtonSolver:
             self.pc.setFromOptions()
             self.stats.multigrid = self.mg.describe()
         self.snes.setJacobian(self.jacobian, self.J, self.J)
-        self.snes.setConvergenceHistory(length=1000)
+        self.snes.setConvergenceHistory(length=1000, reset=True)   # each solve its own
         self.snes.setMonitor(self.monitor)
         self._setup_seconds = time.perf_counter() - t0
         self._started = time.perf_counter()
@@ -294,7 +315,10 @@ class NewtonSolver:
         snes.solve(None, x)
         stats.newton_iterations += snes.getIterationNumber()
         stats.linear_iterations += snes.getLinearSolveIterations()
-        stats.residual_history += [float(r) for r in snes.getConvergenceHistory()[0]]
+        history = [float(r) for r in snes.getConvergenceHistory()[0]]
+        stats.residual_solve += [stats.solves] * len(history)
+        stats.residual_history += history
+        stats.solves += 1
         stats.reason = SNES_REASONS.get(snes.getConvergedReason(), str(snes.getConvergedReason()))
         kr = self.ksp.getConvergedReason()
         stats.linear_reason = KSP_REASONS.get(kr, str(kr))
@@ -315,21 +339,33 @@ class NewtonSolver:
         self._started = time.perf_counter()
         start = X.copy()
         converged = self.attempt(1.0, X)
+        if not converged and stats.reason == "DIVERGED_LINEAR_SOLVE" and self.mg is not None \
+                and switch_to_direct(self.ksp, self.J, "the lattice multigrid failed on a "
+                                     "linear solve", self.log):
+            self.mg, stats.direct_fallback = None, "MUMPS LU"  # the Jacobian no longer feeds it
+            stats.multigrid += "\n(the multigrid failed: replaced by MUMPS LU)"
+            start.copy(X)
+            converged = self.attempt(1.0, X)
         if not converged and not problem.linear and problem.loads:
             # each continuation step starts near its solution: cap its Newton steps
             max_it = self.snes.getTolerances()[3]
             self.snes.setTolerances(max_it=min(max_it,
                                                int(fcm_option("fcm_continuation_newton_steps"))))
-            converged = _continue_in_load(self.attempt, start, X, stats, self.log)
+            converged = _continue_in_load(
+                self.attempt, start, X, stats, self.log, lambda x: negative_density(
+                    lattice, problem.total_density(lattice.owned_array(x))))
             self.snes.setTolerances(max_it=max_it)
+        if not converged and stats.direct_fallback:
+            stats.direct_fallback = direct_failure(self.ksp) or stats.direct_fallback
         stats.solve_seconds = time.perf_counter() - self._started
         if problem.linear:
             stats.linear_iterations_per_step = [self.ksp.getIterationNumber()]
         self.disc.load_factor = 1.0
         self.residual(X, self.F)
         stats.final_residual = self.F.norm()
-        if problem.linear:
+        if problem.linear:   # ksponly records no history: its one entry is the final residual
             stats.residual_history.append(stats.final_residual)
+            stats.residual_solve.append(0)
         stats.converged = converged and np.isfinite(stats.final_residual)
         self.snes.destroy()
         self.J.destroy()

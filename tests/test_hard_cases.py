@@ -124,7 +124,7 @@ def test_point_and_sub_spacing_loads(write_scene, tmp_path, width):
                    name="positive", **D)
     assert_physical(r, a)
     fz = a["row_force_z"]
-    assert abs(fz[0] - 1.0) < 1e-9 and abs(fz[1] - 1.0) < 0.01
+    assert abs(fz[0] - 1.0) < SURFACE_FORCE and abs(fz[1] - 1.0) < 0.01
     assert np.max(np.abs(fz[1:] - fz[1])) < 1e-8
 
 

@@ -1,0 +1,84 @@
+"""A direct solve (MUMPS LU) where the lattice multigrid cannot solve a linear system.
+
+The multigrid is built for absorbing problems: about a stressed packing every chain is lost
+at a rate of at least 1 per mean free path.  Around the zero background nothing absorbs
+(splitting alone multiplies chains, and the linearisation about P = 0 is splitting alone),
+its smoothers amplify what they should damp and FGMRES stops at ``ksp_max_it`` (measured on
+20 x 10 at spacing 0.25).  A direct factorisation does not care.  With the default
+``-pc_type mg`` the solver therefore uses ``-ksp_type preonly -pc_type lu
+-pc_factor_mat_solver_type mumps`` from the start where the background does not absorb
+(:func:`background_grows`), and retries once with it a linear solve the multigrid failed;
+``-fcm_direct_fallback 0`` switches both off.
+
+MUMPS is given the memory this rank may use (ICNTL(23): the node's available memory shared
+among its ranks, less a margin) and refuses after its analysis, before allocating the
+factors, when its own estimate is larger; the error then says how much it wanted.
+"""
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+from mpi4py import MPI
+from petsc4py import PETSc
+
+from . import model, provenance
+from .options import fcm_option
+from .problem import Problem
+
+#: Share of the available memory MUMPS may take (the rest: the Jacobian, vectors, Python).
+MEMORY_SHARE = 0.8
+#: MUMPS's INFOG(1) when its memory estimate exceeds ICNTL(23).
+MUMPS_OUT_OF_MEMORY = -19
+
+
+def background_grows(problem: Problem) -> bool:
+    """True when a uniform perturbation of the background grows: ``dS/dP`` there has an
+    eigenvalue with positive real part (the zero background: +1, splitting alone; every
+    stressed background of the model: 0, with all others negative)."""
+    A = model.source_jacobian(problem.background, problem.merge_weight, problem.merging)
+    return bool(np.max(np.linalg.eigvals(A).real) > 1e-9)
+
+
+def memory_per_rank_mb(comm: PETSc.Comm) -> int:
+    """Megabytes each rank of ``comm`` may give MUMPS (0: no limit known)."""
+    mpi = comm.tompi4py()
+    available = provenance.available_memory_bytes() or 0
+    share = mpi.allreduce(MEMORY_SHARE * available / provenance.ranks_on_node(mpi) / 2**20,
+                          op=MPI.MIN)
+    return max(1, int(share)) if share > 0 else 0
+
+
+def switch_to_direct(ksp: PETSc.KSP, A: PETSc.Mat, why: str,
+                     log: Callable[[str], None]) -> bool:
+    """Make ``ksp`` (operator ``A``) a MUMPS LU solve with a memory cap, logging ``why``;
+    False if switched off or this PETSc has no MUMPS."""
+    if not int(fcm_option("fcm_direct_fallback")):
+        return False
+    if not PETSc.Sys.hasExternalPackage("mumps"):
+        log(f"direct solve: {why}, but this PETSc has no MUMPS")
+        return False
+    pc = ksp.getPC()
+    limit = memory_per_rank_mb(ksp.getComm())
+    ksp.setOperators(A, A)            # (the factor matrix is made for the operator)
+    ksp.setType(PETSc.KSP.Type.PREONLY)
+    pc.setType(PETSc.PC.Type.LU)
+    pc.setFactorSolverType("mumps")
+    pc.setFactorSetUpSolverType()
+    pc.getFactorMatrix().setMumpsIcntl(23, limit)
+    log(f"direct solve: {why}: MUMPS LU instead of the lattice multigrid "
+        f"({limit if limit else 'no'} MB limit per rank)")
+    return True
+
+
+def direct_failure(ksp: PETSc.KSP) -> str:
+    """Why the MUMPS solve of ``ksp`` failed, for the error message ("" if it did not)."""
+    pc = ksp.getPC()
+    if pc.getType() != PETSc.PC.Type.LU or ksp.getConvergedReason() > 0:
+        return ""
+    status = pc.getFactorMatrix().getMumpsInfog(1)
+    if status == MUMPS_OUT_OF_MEMORY:
+        need = pc.getFactorMatrix().getMumpsInfog(16)
+        return (f"the direct solve needs about {need} MB per rank for its factors, more than "
+                f"this node has available: use more nodes or a coarser spacing")
+    return f"the direct solve failed too (MUMPS INFOG(1) = {status})"

@@ -27,8 +27,9 @@ A surface node on a side wall gets the mirror-symmetric part of its data, ``b_4 
 (b_4 + b_5)/2`` (σ_xz = 0 there: the wall takes the corner's share of a shear load), and the
 loads are normalised with the row-sum weights of :func:`fcm_petsc.geometry.row_weights`.
 The inactive nodes past the right wall get inflow rows (unit diagonal); no other row reads
-them.  At a corner the surface and the bottom take precedence over a side.  The scheme (scene key ``[numerics] scheme``)
-fixes θ along each characteristic:
+them.  At a corner the surface and the bottom take precedence over a side.
+
+The scheme (scene key ``[numerics] scheme``) fixes θ along each characteristic:
 
 * ``second-order``: θ = ½, the trapezoidal rule: second order, no cross-wind diffusion;
 * ``first-order``: θ = 1, backward Euler: every loss is implicit and every gain

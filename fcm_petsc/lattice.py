@@ -91,7 +91,6 @@ class Lattice:
             self.upstream[k] = np.where(self.interior[k], self.local_index(uj, ui),
                                         self.owned)
         self.surface = self.rows == 0
-        self.bottom = self.rows == nz - 1
 
     # -- indices -------------------------------------------------------------------------
     def local_index(self, j: np.ndarray, i: np.ndarray) -> np.ndarray:

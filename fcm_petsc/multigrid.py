@@ -102,10 +102,11 @@ def interpolation(coarse: Lattice, fine: Lattice) -> PETSc.Mat:
         jb, ib = np.where(pair, J + 1, jb), np.where(pair, 0, np.where(corner, 1, ib))
     if fine.side_walls:
         # the right wall of a shifted coarse row: the right end of the edge is inactive, so
-        # average the wall nodes of the rows above and below, as at x = 0
+        # average the wall nodes of the rows above and below, as at x = 0; on the last row
+        # there is none below: take the wall node of the row above
         right = even & (J % 2 == 1) & (ib == coarse.nx - 1)
         pair = right & (J + 1 < coarse.nz)
-        ja, ia = np.where(pair, J - 1, ja), np.where(right, coarse.nx - 1, ia)
+        ja, ia = np.where(right, J - 1, ja), np.where(right, coarse.nx - 1, ia)
         jb, ib = np.where(pair, J + 1, jb), np.where(right, coarse.nx - 1, ib)
         single = single | (right & ~pair)
         # inactive fine nodes (odd rows) from the inactive node of the odd coarse row beside

@@ -186,10 +186,12 @@ def test_walled_jacobian_matches_finite_differences(side_walls, bottom_wall, nz,
 
 
 # -- multigrid ---------------------------------------------------------------------------------
-@pytest.mark.parametrize("shape", [(13, 17), (14, 18), (12, 21)])
+@pytest.mark.parametrize("shape", [(13, 17), (14, 18), (12, 21), (15, 17)])
 def test_walled_interpolation_keeps_inactive_nodes_apart(shape):
     """Inactive fine nodes take an inactive coarse node's value (weight 1), no active fine node
-    reads an inactive coarse one, and active nodes get linear fields exactly."""
+    reads an inactive coarse one, and active nodes get linear fields exactly (but for the right
+    wall node of the last row when nz = 3 mod 4: its coarse row has no row below, so it copies
+    the wall node of the row above)."""
     fine = Lattice(*shape, 0.25, False, PETSc.COMM_WORLD, side_walls=True, bottom_wall=True)
     coarse = coarse_lattice(fine)
     P = interpolation(coarse, fine)
@@ -211,8 +213,11 @@ def test_walled_interpolation_keeps_inactive_nodes_apart(shape):
     P.mult(vc, vf)
     xf, zf = fine.owned_coordinates()
     active = ~fine.inactive
+    if fine.nz % 4 == 3:
+        active &= ~((fine.rows == fine.nz - 1) & (fine.cols == fine.nx - 1))
     got = vf.getArray().reshape(-1, 6)[active]
-    assert np.allclose(got, (2 * xf - 3 * zf + 1).ravel()[active, None], atol=1e-12)
+    # weights 1, ½ + ½ or 3/2 - ½ summing to one: round-off of values up to 20
+    assert np.allclose(got, (2 * xf - 3 * zf + 1).ravel()[active, None], rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("bottom_wall", [False, True])

@@ -145,34 +145,47 @@ class Discretisation:
 
     @events.logged("jacobian_values")
     def jacobian_values(self, U: np.ndarray) -> np.ndarray:
-        """Entries matching the pattern of :meth:`_build_pattern`, for state ``U``."""
+        """Entries matching the pattern of :meth:`_build_pattern`, for state ``U``.
+
+        Written block by block into one array (the padding stays 0): the entries exist once,
+        beside one block's temporaries.
+        """
         L, h, pb = self.lattice, self.lattice.h, self.problem
         A = pb.source_jacobian(U)
         S = pb.source(U) if self.scheme == "positive" else None
         own = L.owned
-        width = self._width
-        vals = []
+        V = np.zeros(self._cols.shape)
+        at = 0
+
+        def rows(n: int) -> np.ndarray:
+            """The next ``n`` rows of ``V`` (a view)."""
+            nonlocal at
+            at += n
+            return V[at - n:at]
+
         for k in range(NDIR):
             r = self.interior_rows[k]
             up = L.upstream[k][r]
             m = np.array([(k + o) % NDIR for o in self._offsets])
             m_up = np.array([(k + o) % NDIR for o in self._up_offsets])
             theta, dtheta_dr = (np.broadcast_to(t, own.shape)[r] for t in self.theta(U, k))
-            v_here = (m == k)[None, :] / h - theta[:, None] * A[own[r], k][:, m]
-            v_up = -1.0 * (m_up == k)[None, :] / h - (1 - theta)[:, None] * A[up, k][:, m_up]
+            v = rows(r.size)
+            v_here, v_up = v[:, :m.size], v[:, m.size:]
+            np.multiply(-theta[:, None], A[own[r][:, None], k, m], out=v_here)
+            v_here += (m == k) / h
+            np.multiply(-(1 - theta)[:, None], A[up[:, None], k, m_up], out=v_up)
+            v_up -= (m_up == k) / h
             if S is not None:
                 # θ depends on the upstream loss rate: ∂F/∂U_m(u) += (S(u) - S(r)) ∂θ/∂r ∂r/∂U_m
                 dr = pb.loss_rate_jacobian(U[up], k)[:, m_up]
                 v_up += ((S[up, k] - S[own[r], k]) * dtheta_dr)[:, None] * dr
-            vals.append(np.hstack([v_here, v_up]))
-            vals.append(_pad(np.full((self.inflow_rows[k].size, 1), 1.0 / h), width, 0.0))
+            rows(self.inflow_rows[k].size)[:, 0] = 1.0 / h
         for k in SURFACE_CHAINS:
-            n = self.surface_rows[k].size
-            v = [np.full(n, 1.0 / h)]
+            v = rows(self.surface_rows[k].size)
+            v[:, 0] = 1.0 / h
             if pb.surface_coupling:
-                v.append(np.full(n, pb.surface_coupling / h))
-            vals.append(_pad(np.stack(v, axis=1), width, 0.0))
-        return np.concatenate(vals)
+                v[:, 1] = pb.surface_coupling / h
+        return V
 
     def assemble_jacobian(self, U: np.ndarray, A: PETSc.Mat) -> None:
         """Assemble the Jacobian at ghosted state ``U`` into ``A`` (pattern of create_matrix)."""
@@ -201,8 +214,8 @@ def preallocated_aij(rows: np.ndarray, cols: np.ndarray, row_range: tuple[int, i
                                  comm=comm)
 
 
-def _pad(a: np.ndarray, width: int, fill: float = -1) -> np.ndarray:
-    """Pad the columns of ``a`` to ``width`` with ``fill`` (-1: an index PETSc ignores)."""
-    out = np.full((a.shape[0], width), fill, dtype=a.dtype if fill == -1 else float)
+def _pad(a: np.ndarray, width: int) -> np.ndarray:
+    """Pad the columns of ``a`` (indices) to ``width`` with -1, an index PETSc ignores."""
+    out = np.full((a.shape[0], width), -1, dtype=a.dtype)
     out[:, :a.shape[1]] = a
     return out

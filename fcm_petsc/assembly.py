@@ -51,12 +51,12 @@ class Discretisation:
         self.lattice, self.problem, self.scheme = lattice, problem, scheme
         self.log_events = log_events
         L = lattice
-        self.surface_rows = {k: np.flatnonzero(L.surface) for k in SURFACE_CHAINS}
+        self.surface_rows = {k: _indices(L.surface) for k in SURFACE_CHAINS}
         inflow = {k: ~L.interior[k] for k in range(NDIR)}
         for k in SURFACE_CHAINS:
             inflow[k] &= ~L.surface
-        self.inflow_rows = {k: np.flatnonzero(inflow[k]) for k in range(NDIR)}
-        self.interior_rows = {k: np.flatnonzero(L.interior[k]) for k in range(NDIR)}
+        self.inflow_rows = {k: _indices(inflow[k]) for k in range(NDIR)}
+        self.interior_rows = {k: _indices(L.interior[k]) for k in range(NDIR)}
         x_surface = (np.arange(L.nx)) * L.h           # row 0 is unshifted
         period = L.nx * L.h if L.periodic else None
         cols = L.cols[L.surface]
@@ -212,6 +212,11 @@ def preallocated_aij(rows: np.ndarray, cols: np.ndarray, row_range: tuple[int, i
     return PETSc.Mat().createAIJ(size=((n_rows, None), (n_cols, None)),
                                  nnz=(d_nnz.astype(PETSc.IntType), o_nnz.astype(PETSc.IntType)),
                                  comm=comm)
+
+
+def _indices(mask: np.ndarray) -> np.ndarray:
+    """Indices of the true entries of ``mask``, in PETSc's integer type (int32 by default)."""
+    return np.flatnonzero(mask).astype(PETSc.IntType)
 
 
 def _pad(a: np.ndarray, width: int) -> np.ndarray:

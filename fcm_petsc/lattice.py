@@ -60,11 +60,13 @@ class Lattice:
         self.dof_range = probe.getOwnershipRange()
         probe.destroy()
 
-        J, I = np.meshgrid(np.arange(ys, ye), np.arange(xs, xe), indexing="ij")
+        # node indices in PETSc's integer type (int32 unless PETSc has 64-bit indices)
+        J, I = np.meshgrid(np.arange(ys, ye, dtype=PETSc.IntType),
+                           np.arange(xs, xe, dtype=PETSc.IntType), indexing="ij")
         self.rows, self.cols = J.ravel(), I.ravel()
         self.owned = self.local_index(self.rows, self.cols)
         parity = self.rows % 2
-        self.upstream = np.empty((NDIR, self.owned.size), dtype=np.int64)
+        self.upstream = np.empty((NDIR, self.owned.size), dtype=PETSc.IntType)
         self.interior = np.empty((NDIR, self.owned.size), dtype=bool)
         for k in range(NDIR):
             dj, di = geometry.upstream_offsets(k, parity)

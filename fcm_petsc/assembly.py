@@ -26,6 +26,7 @@ preallocated exactly, with the sparsity of the scene's effects.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Iterable, Iterator
 
 import numpy as np
 from petsc4py import PETSc
@@ -66,7 +67,9 @@ class Discretisation:
         self._rhs_loads = {k: (loaded[k] - unloaded[k])[cols] for k in SURFACE_CHAINS}
         #: fraction of the scene's loads applied (load continuation steps it up to 1)
         self.load_factor = 1.0
-        self._build_pattern()
+        #: chain offsets m - k of the couplings at a node and at its upstream node
+        self._offsets = problem.coupled_offsets()
+        self._up_offsets = (0,) if scheme == "first-order" else self._offsets
 
     # -- residual ------------------------------------------------------------------------
     @events.logged("residual")
@@ -106,55 +109,54 @@ class Discretisation:
         return theta, dtheta_dr
 
     # -- Jacobian ------------------------------------------------------------------------
-    def _build_pattern(self) -> None:
-        """Row/column global indices of every Jacobian entry, padded to one width with -1."""
+    def _pattern(self) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """The Jacobian's nonzeros block by block, in the row order of :meth:`jacobian_values`:
+        ``(rows, cols)`` of shapes ``(n,)`` and ``(n, w)``, ghosted-local dof indices
+        ``6 · node + chain``.  Made when needed and never stored (the columns alone are 40
+        bytes per row); every owned dof has one row.
+        """
         L, pb = self.lattice, self.problem
-        offsets = pb.coupled_offsets()
-        up_offsets = (0,) if self.scheme == "first-order" else offsets
-        width = len(offsets) + len(up_offsets)
         own = L.owned
-        rows, cols = [], []
         for k in range(NDIR):
             r = self.interior_rows[k]
-            m = [(k + o) % NDIR for o in offsets]
-            m_up = [(k + o) % NDIR for o in up_offsets]
-            c_here = L.global_dof(own[r][:, None], np.array(m)[None, :])
-            c_up = L.global_dof(L.upstream[k][r][:, None], np.array(m_up)[None, :])
-            rows.append(L.global_dof(own[r], k))
-            cols.append(np.hstack([c_here, c_up]))
+            m = np.array([(k + o) % NDIR for o in self._offsets], dtype=PETSc.IntType)
+            m_up = np.array([(k + o) % NDIR for o in self._up_offsets], dtype=PETSc.IntType)
+            yield _dof(own[r], k), np.hstack([_dof(own[r][:, None], m),
+                                              _dof(L.upstream[k][r][:, None], m_up)])
             r = self.inflow_rows[k]
-            rows.append(L.global_dof(own[r], k))
-            cols.append(_pad(L.global_dof(own[r], k)[:, None], width))
+            yield _dof(own[r], k), _dof(own[r], k)[:, None]
         for k in SURFACE_CHAINS:
             r = self.surface_rows[k]
-            c = [L.global_dof(own[r], k)]
+            c = [_dof(own[r], k)]
             if pb.surface_coupling:
-                c.append(L.global_dof(own[r], SURFACE_PARTNER[k]))
-            rows.append(L.global_dof(own[r], k))
-            cols.append(_pad(np.stack(c, axis=1), width))
-        self._rows = np.concatenate(rows).astype(PETSc.IntType)
-        self._cols = np.concatenate(cols).astype(PETSc.IntType)
-        self._offsets, self._up_offsets, self._width = offsets, up_offsets, width
+                c.append(_dof(own[r], SURFACE_PARTNER[k]))
+            yield _dof(own[r], k), np.stack(c, axis=1)
 
     def create_matrix(self) -> PETSc.Mat:
-        """An AIJ matrix preallocated exactly for this Jacobian."""
+        """An AIJ matrix preallocated exactly for this Jacobian, with the lattice's
+        local-to-global map."""
         L = self.lattice
-        A = preallocated_aij(self._rows, self._cols, L.dof_range, L.dof_range, L.da.getComm())
+        A = preallocated_aij(((L.lgmap[r], L.lgmap[c]) for r, c in self._pattern()),
+                             L.dof_range, L.dof_range, L.da.getComm())
+        lgmap = PETSc.LGMap().create(L.lgmap, 1, L.da.getComm())   # (per dof: the DMDA's
+        A.setLGMap(lgmap)                                             # is per node)
+        lgmap.destroy()
         A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
         return A
 
     @events.logged("jacobian_values")
     def jacobian_values(self, U: np.ndarray) -> np.ndarray:
-        """Entries matching the pattern of :meth:`_build_pattern`, for state ``U``.
+        """The entries of :meth:`_pattern` for state ``U``, one row of ``(6 n_owned, w)`` per
+        pattern row (a block of width ``b`` in the first ``b`` columns).
 
-        Written block by block into one array (the padding stays 0): the entries exist once,
-        beside one block's temporaries.
+        Written block by block into one array: the entries exist once, beside one block's
+        temporaries.
         """
         L, h, pb = self.lattice, self.lattice.h, self.problem
         A = pb.source_jacobian(U)
         S = pb.source(U) if self.scheme == "positive" else None
         own = L.owned
-        V = np.zeros(self._cols.shape)
+        V = np.zeros((NDIR * L.n_owned, len(self._offsets) + len(self._up_offsets)))
         at = 0
 
         def rows(n: int) -> np.ndarray:
@@ -192,23 +194,32 @@ class Discretisation:
         V = self.jacobian_values(U)
         with self.log_events.jacobian_insert:
             A.zeroEntries()
-            A.setValuesRCV(self._rows[:, None], self._cols, V[:, None, :])
+            at = 0
+            for rows, cols in self._pattern():
+                n, w = cols.shape
+                if n:                       # (petsc4py divides by the row count)
+                    A.setValuesLocalRCV(rows[:, None], cols, V[at:at + n, None, :w])
+                at += n
             A.assemble()
 
 
-def preallocated_aij(rows: np.ndarray, cols: np.ndarray, row_range: tuple[int, int],
-                     col_range: tuple[int, int], comm: PETSc.Comm) -> PETSc.Mat:
-    """An AIJ matrix with exactly the nonzeros ``(rows[i], cols[i, :])`` (cols < 0 ignored).
+def preallocated_aij(blocks: Iterable[tuple[np.ndarray, np.ndarray]],
+                     row_range: tuple[int, int], col_range: tuple[int, int],
+                     comm: PETSc.Comm) -> PETSc.Mat:
+    """An AIJ matrix with exactly the nonzeros ``(rows[i], cols[i, :])`` of each block
+    ``(rows, cols)`` (global indices, cols < 0 ignored).
 
-    ``rows`` are this rank's global rows (each once), ``row_range`` / ``col_range`` the
-    rank's ownership ranges of rows and of columns.
+    The blocks' ``rows`` are this rank's global rows (each once), ``row_range`` /
+    ``col_range`` the rank's ownership ranges of rows and of columns.
     """
     n_rows, n_cols = row_range[1] - row_range[0], col_range[1] - col_range[0]
-    valid = cols >= 0
-    local = (cols >= col_range[0]) & (cols < col_range[1])
-    r = rows - row_range[0]
-    d_nnz = np.bincount(r, weights=(valid & local).sum(axis=1), minlength=n_rows)
-    o_nnz = np.bincount(r, weights=(valid & ~local).sum(axis=1), minlength=n_rows)
+    d_nnz, o_nnz = np.zeros(n_rows), np.zeros(n_rows)
+    for rows, cols in blocks:
+        valid = cols >= 0
+        local = (cols >= col_range[0]) & (cols < col_range[1])
+        r = rows - row_range[0]
+        d_nnz += np.bincount(r, weights=(valid & local).sum(axis=1), minlength=n_rows)
+        o_nnz += np.bincount(r, weights=(valid & ~local).sum(axis=1), minlength=n_rows)
     return PETSc.Mat().createAIJ(size=((n_rows, None), (n_cols, None)),
                                  nnz=(d_nnz.astype(PETSc.IntType), o_nnz.astype(PETSc.IntType)),
                                  comm=comm)
@@ -219,8 +230,6 @@ def _indices(mask: np.ndarray) -> np.ndarray:
     return np.flatnonzero(mask).astype(PETSc.IntType)
 
 
-def _pad(a: np.ndarray, width: int) -> np.ndarray:
-    """Pad the columns of ``a`` (indices) to ``width`` with -1, an index PETSc ignores."""
-    out = np.full((a.shape[0], width), -1, dtype=a.dtype)
-    out[:, :a.shape[1]] = a
-    return out
+def _dof(node: np.ndarray, k: np.ndarray | int) -> np.ndarray:
+    """Ghosted-local dof index of chain ``k`` at ghosted-local ``node``."""
+    return NDIR * node + k

@@ -108,7 +108,7 @@ def interpolation(coarse: Lattice, fine: Lattice) -> PETSc.Mat:
     rows = np.concatenate(rows).astype(PETSc.IntType)
     cols = np.concatenate(cols).astype(PETSc.IntType)
     vals = np.concatenate(vals)
-    P = preallocated_aij(rows, cols, fine.dof_range, coarse.dof_range, fine.da.getComm())
+    P = preallocated_aij([(rows, cols)], fine.dof_range, coarse.dof_range, fine.da.getComm())
     P.setValuesRCV(rows[:, None], cols, vals[:, None, :])
     P.assemble()
     return P

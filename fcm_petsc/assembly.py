@@ -46,6 +46,7 @@ preallocated exactly, with the sparsity of the scene's effects.
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Iterable, Iterator
 
 import numpy as np
 from petsc4py import PETSc
@@ -71,8 +72,8 @@ class Discretisation:
         self.lattice, self.problem, self.scheme = lattice, problem, scheme
         self.log_events = log_events
         L = lattice
-        self.surface_rows = {k: np.flatnonzero(L.surface) for k in SURFACE_CHAINS}
-        self.interior_rows = {k: np.flatnonzero(L.interior[k]) for k in range(NDIR)}
+        self.surface_rows = {k: _indices(L.surface) for k in SURFACE_CHAINS}
+        self.interior_rows = {k: _indices(L.interior[k]) for k in range(NDIR)}
         #: (k, k', rows): wall rows F_k = (U_k - U_k') / h; {k: rows}: image rows
         self.mirror_rows: list[tuple[int, int, np.ndarray]] = []
         self.image_rows: dict[int, np.ndarray] = {}
@@ -81,16 +82,16 @@ class Discretisation:
             # through the top (k = 4, 5: surface rows) or the bottom (k = 1, 2)
             ends = ~L.interior[k] & ~L.enters_side[k] & ~L.inactive & ~L.surface
             if L.bottom_wall:
-                self.mirror_rows.append((k, MIRROR_Z[k], np.flatnonzero(ends)))
+                self.mirror_rows.append((k, MIRROR_Z[k], _indices(ends)))
             else:
                 inflow[k] |= ends
             if L.side_walls:
                 wall = L.enters_side[k] & L.on_side_wall
-                self.mirror_rows.append((k, MIRROR_X[k], np.flatnonzero(wall)))
-                self.image_rows[k] = np.flatnonzero(L.enters_side[k] & ~wall)
+                self.mirror_rows.append((k, MIRROR_X[k], _indices(wall)))
+                self.image_rows[k] = _indices(L.enters_side[k] & ~wall)
             else:
                 inflow[k] |= L.enters_side[k]
-        self.inflow_rows = {k: np.flatnonzero(inflow[k]) for k in range(NDIR)}
+        self.inflow_rows = {k: _indices(inflow[k]) for k in range(NDIR)}
         x_surface = (np.arange(L.nx)) * L.h           # row 0 is unshifted
         period = L.nx * L.h if L.periodic else None
         weights = geometry.row_weights(0, np.arange(L.nx), L.nx, L.side_walls)
@@ -105,7 +106,16 @@ class Discretisation:
         self._rhs_loads = {k: (loaded[k] - unloaded[k])[cols] for k in SURFACE_CHAINS}
         #: fraction of the scene's loads applied (load continuation steps it up to 1)
         self.load_factor = 1.0
-        self._build_pattern()
+        #: chain offsets m - k of the couplings at a node and at its upstream node
+        self._offsets = problem.coupled_offsets()
+        self._up_offsets = (0,) if scheme == "first-order" else self._offsets
+        #: image rows couple S_k at the node and, through G = U[MIRROR_X], the mirrored
+        #: upstream offsets
+        self._image_columns = {
+            k: np.array(sorted({(k + o) % NDIR for o in self._offsets}
+                               | {int(MIRROR_X[(k + o) % NDIR]) for o in self._up_offsets}),
+                        dtype=PETSc.IntType)
+            for k in self.image_rows}
 
     # -- residual ------------------------------------------------------------------------
     @events.logged("residual")
@@ -159,85 +169,90 @@ class Discretisation:
         return theta, dtheta_dr
 
     # -- Jacobian ------------------------------------------------------------------------
-    def _build_pattern(self) -> None:
-        """Row/column global indices of every Jacobian entry, padded to one width with -1."""
+    def _pattern(self) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+        """The Jacobian's nonzeros block by block, in the row order of :meth:`jacobian_values`:
+        ``(rows, cols)`` of shapes ``(n,)`` and ``(n, w)``, ghosted-local dof indices
+        ``6 · node + chain``.  Made when needed and never stored (the columns alone are 40
+        bytes per row); every owned dof has one row.
+        """
         L, pb = self.lattice, self.problem
-        offsets = pb.coupled_offsets()
-        up_offsets = (0,) if self.scheme == "first-order" else offsets
-        width = len(offsets) + len(up_offsets)
         own = L.owned
-        rows, cols = [], []
         for k in range(NDIR):
             r = self.interior_rows[k]
-            m = [(k + o) % NDIR for o in offsets]
-            m_up = [(k + o) % NDIR for o in up_offsets]
-            c_here = L.global_dof(own[r][:, None], np.array(m)[None, :])
-            c_up = L.global_dof(L.upstream[k][r][:, None], np.array(m_up)[None, :])
-            rows.append(L.global_dof(own[r], k))
-            cols.append(np.hstack([c_here, c_up]))
+            m = np.array([(k + o) % NDIR for o in self._offsets], dtype=PETSc.IntType)
+            m_up = np.array([(k + o) % NDIR for o in self._up_offsets], dtype=PETSc.IntType)
+            yield _dof(own[r], k), np.hstack([_dof(own[r][:, None], m),
+                                              _dof(L.upstream[k][r][:, None], m_up)])
             r = self.inflow_rows[k]
-            rows.append(L.global_dof(own[r], k))
-            cols.append(_pad(L.global_dof(own[r], k)[:, None], width))
+            yield _dof(own[r], k), _dof(own[r], k)[:, None]
         for k in SURFACE_CHAINS:
             r = self.surface_rows[k]
-            c = [L.global_dof(own[r], k)]
+            c = [_dof(own[r], k)]
             if pb.surface_coupling:
-                c.append(L.global_dof(own[r], SURFACE_PARTNER[k]))
-            rows.append(L.global_dof(own[r], k))
-            cols.append(_pad(np.stack(c, axis=1), width))
+                c.append(_dof(own[r], SURFACE_PARTNER[k]))
+            yield _dof(own[r], k), np.stack(c, axis=1)
         for k, m, r in self.mirror_rows:
-            rows.append(L.global_dof(own[r], k))
-            cols.append(_pad(L.global_dof(own[r][:, None], np.array([k, m])[None, :]), width))
-        self._image_columns = {}
+            yield _dof(own[r], k), _dof(own[r][:, None], np.array([k, m], dtype=PETSc.IntType))
         for k, r in self.image_rows.items():
-            # S_k at the node and, through G = U[MIRROR_X], the mirrored upstream offsets
-            m = sorted({(k + o) % NDIR for o in offsets}
-                       | {int(MIRROR_X[(k + o) % NDIR]) for o in up_offsets})
-            self._image_columns[k] = np.array(m)
-            rows.append(L.global_dof(own[r], k))
-            cols.append(_pad(L.global_dof(own[r][:, None], np.array(m)[None, :]), width))
-        self._rows = np.concatenate(rows).astype(PETSc.IntType)
-        self._cols = np.concatenate(cols).astype(PETSc.IntType)
-        self._offsets, self._up_offsets, self._width = offsets, up_offsets, width
+            yield _dof(own[r], k), _dof(own[r][:, None], self._image_columns[k])
 
     def create_matrix(self) -> PETSc.Mat:
-        """An AIJ matrix preallocated exactly for this Jacobian."""
+        """An AIJ matrix preallocated exactly for this Jacobian, with the lattice's
+        local-to-global map."""
         L = self.lattice
-        A = preallocated_aij(self._rows, self._cols, L.dof_range, L.dof_range, L.da.getComm())
+        A = preallocated_aij(((L.lgmap[r], L.lgmap[c]) for r, c in self._pattern()),
+                             L.dof_range, L.dof_range, L.da.getComm())
+        lgmap = PETSc.LGMap().create(L.lgmap, 1, L.da.getComm())   # (per dof: the DMDA's
+        A.setLGMap(lgmap)                                             # is per node)
+        lgmap.destroy()
         A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
         return A
 
     @events.logged("jacobian_values")
     def jacobian_values(self, U: np.ndarray) -> np.ndarray:
-        """Entries matching the pattern of :meth:`_build_pattern`, for state ``U``."""
+        """The entries of :meth:`_pattern` for state ``U``, one row of ``(6 n_owned, w)`` per
+        pattern row (a block of width ``b`` in the first ``b`` columns).
+
+        Written block by block into one array: the entries exist once, beside one block's
+        temporaries.
+        """
         L, h, pb = self.lattice, self.lattice.h, self.problem
         A = pb.source_jacobian(U)
         S = pb.source(U) if self.scheme == "positive" else None
         own = L.owned
-        width = self._width
-        vals = []
+        V = np.zeros((NDIR * L.n_owned, len(self._offsets) + len(self._up_offsets)))
+        at = 0
+
+        def rows(n: int) -> np.ndarray:
+            """The next ``n`` rows of ``V`` (a view)."""
+            nonlocal at
+            at += n
+            return V[at - n:at]
+
         for k in range(NDIR):
             r = self.interior_rows[k]
             up = L.upstream[k][r]
             m = np.array([(k + o) % NDIR for o in self._offsets])
             m_up = np.array([(k + o) % NDIR for o in self._up_offsets])
             theta, dtheta_dr = (np.broadcast_to(t, own.shape)[r] for t in self.theta(U, k))
-            v_here = (m == k)[None, :] / h - theta[:, None] * A[own[r], k][:, m]
-            v_up = -1.0 * (m_up == k)[None, :] / h - (1 - theta)[:, None] * A[up, k][:, m_up]
+            v = rows(r.size)
+            v_here, v_up = v[:, :m.size], v[:, m.size:]
+            np.multiply(-theta[:, None], A[own[r][:, None], k, m], out=v_here)
+            v_here += (m == k) / h
+            np.multiply(-(1 - theta)[:, None], A[up[:, None], k, m_up], out=v_up)
+            v_up -= (m_up == k) / h
             if S is not None:
                 # θ depends on the upstream loss rate: ∂F/∂U_m(u) += (S(u) - S(r)) ∂θ/∂r ∂r/∂U_m
                 dr = pb.loss_rate_jacobian(U[up], k)[:, m_up]
                 v_up += ((S[up, k] - S[own[r], k]) * dtheta_dr)[:, None] * dr
-            vals.append(np.hstack([v_here, v_up]))
-            vals.append(_pad(np.full((self.inflow_rows[k].size, 1), 1.0 / h), width, 0.0))
+            rows(self.inflow_rows[k].size)[:, 0] = 1.0 / h
         for k in SURFACE_CHAINS:
-            n = self.surface_rows[k].size
-            v = [np.full(n, 1.0 / h)]
+            v = rows(self.surface_rows[k].size)
+            v[:, 0] = 1.0 / h
             if pb.surface_coupling:
-                v.append(np.full(n, pb.surface_coupling / h))
-            vals.append(_pad(np.stack(v, axis=1), width, 0.0))
+                v[:, 1] = pb.surface_coupling / h
         for k, m, r in self.mirror_rows:
-            vals.append(_pad(np.tile([1.0 / h, -1.0 / h], (r.size, 1)), width, 0.0))
+            rows(r.size)[:, :2] = [1.0 / h, -1.0 / h]
         eye = np.eye(NDIR)
         for k, r in self.image_rows.items():
             Ur = U[own[r]]
@@ -250,38 +265,51 @@ class Discretisation:
             if S is not None:
                 dr = pb.loss_rate_jacobian(G, k)[:, MIRROR_X]
                 dense += (pb.source(G)[:, k:k + 1] - S[own[r], k:k + 1]) * dtheta_dr * dr
-            vals.append(_pad(dense[:, self._image_columns[k]], width, 0.0))
-        return np.concatenate(vals)
+            columns = self._image_columns[k]
+            rows(r.size)[:, :columns.size] = dense[:, columns]
+        return V
 
     def assemble_jacobian(self, U: np.ndarray, A: PETSc.Mat) -> None:
         """Assemble the Jacobian at ghosted state ``U`` into ``A`` (pattern of create_matrix)."""
         V = self.jacobian_values(U)
         with self.log_events.jacobian_insert:
             A.zeroEntries()
-            A.setValuesRCV(self._rows[:, None], self._cols, V[:, None, :])
+            at = 0
+            for rows, cols in self._pattern():
+                n, w = cols.shape
+                if n:                       # (petsc4py divides by the row count)
+                    A.setValuesLocalRCV(rows[:, None], cols, V[at:at + n, None, :w])
+                at += n
             A.assemble()
 
 
-def preallocated_aij(rows: np.ndarray, cols: np.ndarray, row_range: tuple[int, int],
-                     col_range: tuple[int, int], comm: PETSc.Comm) -> PETSc.Mat:
-    """An AIJ matrix with exactly the nonzeros ``(rows[i], cols[i, :])`` (cols < 0 ignored).
+def preallocated_aij(blocks: Iterable[tuple[np.ndarray, np.ndarray]],
+                     row_range: tuple[int, int], col_range: tuple[int, int],
+                     comm: PETSc.Comm) -> PETSc.Mat:
+    """An AIJ matrix with exactly the nonzeros ``(rows[i], cols[i, :])`` of each block
+    ``(rows, cols)`` (global indices, cols < 0 ignored).
 
-    ``rows`` are this rank's global rows (each once), ``row_range`` / ``col_range`` the
-    rank's ownership ranges of rows and of columns.
+    The blocks' ``rows`` are this rank's global rows (each once), ``row_range`` /
+    ``col_range`` the rank's ownership ranges of rows and of columns.
     """
     n_rows, n_cols = row_range[1] - row_range[0], col_range[1] - col_range[0]
-    valid = cols >= 0
-    local = (cols >= col_range[0]) & (cols < col_range[1])
-    r = rows - row_range[0]
-    d_nnz = np.bincount(r, weights=(valid & local).sum(axis=1), minlength=n_rows)
-    o_nnz = np.bincount(r, weights=(valid & ~local).sum(axis=1), minlength=n_rows)
+    d_nnz, o_nnz = np.zeros(n_rows), np.zeros(n_rows)
+    for rows, cols in blocks:
+        valid = cols >= 0
+        local = (cols >= col_range[0]) & (cols < col_range[1])
+        r = rows - row_range[0]
+        d_nnz += np.bincount(r, weights=(valid & local).sum(axis=1), minlength=n_rows)
+        o_nnz += np.bincount(r, weights=(valid & ~local).sum(axis=1), minlength=n_rows)
     return PETSc.Mat().createAIJ(size=((n_rows, None), (n_cols, None)),
                                  nnz=(d_nnz.astype(PETSc.IntType), o_nnz.astype(PETSc.IntType)),
                                  comm=comm)
 
 
-def _pad(a: np.ndarray, width: int, fill: float = -1) -> np.ndarray:
-    """Pad the columns of ``a`` to ``width`` with ``fill`` (-1: an index PETSc ignores)."""
-    out = np.full((a.shape[0], width), fill, dtype=a.dtype if fill == -1 else float)
-    out[:, :a.shape[1]] = a
-    return out
+def _indices(mask: np.ndarray) -> np.ndarray:
+    """Indices of the true entries of ``mask``, in PETSc's integer type (int32 by default)."""
+    return np.flatnonzero(mask).astype(PETSc.IntType)
+
+
+def _dof(node: np.ndarray, k: np.ndarray | int) -> np.ndarray:
+    """Ghosted-local dof index of chain ``k`` at ghosted-local ``node``."""
+    return NDIR * node + k

@@ -67,7 +67,9 @@ class Lattice:
         self.dof_range = probe.getOwnershipRange()
         probe.destroy()
 
-        J, I = np.meshgrid(np.arange(ys, ye), np.arange(xs, xe), indexing="ij")
+        # node indices in PETSc's integer type (int32 unless PETSc has 64-bit indices)
+        J, I = np.meshgrid(np.arange(ys, ye, dtype=PETSc.IntType),
+                           np.arange(xs, xe, dtype=PETSc.IntType), indexing="ij")
         self.rows, self.cols = J.ravel(), I.ravel()
         self.owned = self.local_index(self.rows, self.cols)
         parity = self.rows % 2
@@ -75,7 +77,7 @@ class Lattice:
         self.inactive = geometry.inactive(self.rows, self.cols, nx, side_walls)
         self.row_weights = geometry.row_weights(self.rows, self.cols, nx, side_walls)
         self.on_side_wall = geometry.on_side_wall(self.rows, self.cols, nx, side_walls)
-        self.upstream = np.empty((NDIR, self.owned.size), dtype=np.int64)
+        self.upstream = np.empty((NDIR, self.owned.size), dtype=PETSc.IntType)
         #: chain k at an active node has its upstream node inside (interior), or enters
         #: through a side (the top and the bottom take precedence at the corners)
         self.interior = np.empty((NDIR, self.owned.size), dtype=bool)

@@ -23,7 +23,8 @@ from conftest import MPI_ENV, ROOT, fcm_run, scene_text
 # do change the response (6 % near the load from 32 × 16 to 64 × 32, README), but the count is
 # one at every row here, on 24 × 12 and on the map's domains.  Force 0.1: the response is linear
 # in the load, and force 1 at q = 1 makes P_bg + p negative under the load (exit 3).
-SMALL = dict(width=16.0, depth=8.0, spacing=0.5, linearize=True, loads=((8.0, 0.1, 90.0, 1.0),))
+SMALL = dict(width=16.0, depth=8.0, spacing=0.5, linearize=True, loads=((8.0, 0.1, 90.0, 1.0),),
+             extra='[numerics]\nscheme = "second-order"\n')    # the map's scheme
 REACH = 0.45 * SMALL["width"]
 #: The map's separation of the two peaks at z = 5 for family B, q = 0.3 (120 × 60, h 0.5).
 MAP_SEPARATION_Q03_Z5 = 4.6095

@@ -52,9 +52,13 @@ def test_minimum_location_and_row_forces_equal_the_serial_ones(split, value):
     # the additions differs from numpy's: a few ulps of row forces up to 30 (measured 3.6e-15)
     for name in ("row_force_z", "row_force_x"):
         assert np.allclose(getattr(d, name), want[name], rtol=0, atol=1e-13), name
-    deviation = max(np.max(np.abs(want["row_force_z"] - APPLIED[1])),
-                    np.max(np.abs(want["row_force_x"] - APPLIED[0])))
+    # the deviation is taken from the force the surface row transmits, the walls' share is
+    # the surface row's force less the bottom row's
+    fz, fx = want["row_force_z"], want["row_force_x"]
+    deviation = max(np.max(np.abs(fz - fz[0])), np.max(np.abs(fx - fx[0])))
     assert d.force_balance_deviation == pytest.approx(deviation, abs=1e-13)
+    assert d.surface_force == pytest.approx((fx[0], fz[0]), abs=1e-13)
+    assert d.wall_force == pytest.approx((fx[0] - fx[-1], fz[0] - fz[-1]), abs=1e-13)
 
 
 def test_a_nan_on_one_rank_is_seen_by_all(split):

@@ -38,6 +38,11 @@ The scheme (scene key ``[numerics] scheme``) fixes θ along each characteristic:
   rate at the upstream node.  The coefficient of ``P_k(u)``, ``1/h - (1 - θ) r_k(u)``, is
   then never negative; where ``h r ≤ 2`` (the mean free path resolved) θ = ½ and the scheme
   is the trapezoidal one, so second order survives wherever the solution is resolved.
+  Coarser lattices that stand in for a fine one (rediscretised multigrid levels, the
+  grid-sequencing solves) use the fine lattice's h in θ (``limiter_spacing``): the same
+  θ(r) as the fine operator.  With their own h the isotropic background (r = 3) is limited
+  everywhere at spacing 1, and Newton from the background diverges there (measured: depth
+  100, width 200, where the trapezoidal rule converges in 13 steps).
 
 Every row is scaled by ``1/h`` so the
 operator's rows have one scale on every level of a multigrid hierarchy.  The Jacobian is
@@ -66,10 +71,13 @@ class Discretisation:
     """
 
     def __init__(self, lattice: Lattice, problem: Problem, scheme: str = "second-order",
-                 log_events: events.OperatorEvents = events.SOLVE):
+                 log_events: events.OperatorEvents = events.SOLVE,
+                 limiter_spacing: float | None = None):
         if scheme not in SCHEMES:
             raise ValueError(f"unknown scheme {scheme!r}; expected one of {SCHEMES}")
         self.lattice, self.problem, self.scheme = lattice, problem, scheme
+        #: the spacing h of the positive scheme's θ(h r) (default: the lattice's own)
+        self.limiter_spacing = lattice.h if limiter_spacing is None else float(limiter_spacing)
         self.log_events = log_events
         L = lattice
         self.surface_rows = {k: _indices(L.surface) for k in SURFACE_CHAINS}
@@ -162,10 +170,11 @@ class Discretisation:
             return 1.0, 0.0
         if upstream is None:
             upstream = U[self.lattice.upstream[k]]
-        hr = self.lattice.h * self.problem.loss_rate(upstream, k)
+        h = self.limiter_spacing
+        hr = h * self.problem.loss_rate(upstream, k)
         limited = hr > 2.0
         theta = np.where(limited, 1.0 - 1.0 / np.where(limited, hr, 1.0), 0.5)
-        dtheta_dr = np.where(limited, self.lattice.h / np.where(limited, hr, 1.0) ** 2, 0.0)
+        dtheta_dr = np.where(limited, h / np.where(limited, hr, 1.0) ** 2, 0.0)
         return theta, dtheta_dr
 
     # -- Jacobian ------------------------------------------------------------------------

@@ -153,7 +153,8 @@ class LatticeMultigrid:
             if coarse is None:
                 break
             self.levels.insert(0, Discretisation(coarse, fine.problem, fine.scheme,
-                                                 log_events=events.MG_LEVEL))
+                                                 log_events=events.MG_LEVEL,
+                                                 limiter_spacing=fine.limiter_spacing))
         n = len(self.levels)
         self.rediscretized = [d.lattice.h <= rediscretize_spacing * (1 + 1e-12)
                               for d in self.levels]

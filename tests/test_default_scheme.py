@@ -66,3 +66,24 @@ def test_resolved_nonlinear_normal_load_is_the_second_order_answer():
     # same iterates up to the order of floating-point sums (measured 2e-15 on 40 x 20)
     assert np.max(np.abs(Pp - P2)) <= 1e-12 * np.max(np.abs(P2))
     assert sol["positive"].stats.newton_iterations == sol["second-order"].stats.newton_iterations
+
+
+def test_coarser_lattices_standing_in_for_a_fine_one_keep_its_limiter():
+    """On the isotropic background (loss rate 3) spacing 0.5 is unlimited (h r = 1.5) and
+    spacing 1 limited everywhere (θ = 2/3).  The multigrid's rediscretised levels and the
+    grid-sequencing solves of a spacing-0.5 scene use θ(0.5 r): θ = ½ on them too (with their
+    own h Newton from the background diverged on the spacing-1 lattice of a depth-100 scene)."""
+    from fcm_petsc.assembly import Discretisation
+    from fcm_petsc.multigrid import LatticeMultigrid
+    fine = Lattice(*geometry.lattice_shape(16.0, 8.0, 0.5, False), 0.5, False, PETSc.COMM_WORLD)
+    problem = Problem(np.ones(NDIR), 1.0, True, False, "traction", ())
+    U = np.ones((int(np.prod(fine.ghost.shape)), NDIR))
+    d = Discretisation(fine, problem, "positive")
+    assert d.limiter_spacing == 0.5 and np.all(d.theta(U, 0)[0] == 0.5)
+    coarse_levels = LatticeMultigrid(d, 4, 1, 10.0, 1).levels[:-1]
+    assert coarse_levels and all(c.limiter_spacing == 0.5 for c in coarse_levels)
+    for c in coarse_levels:
+        Uc = np.ones((int(np.prod(c.lattice.ghost.shape)), NDIR))
+        assert np.all(c.theta(Uc, 0)[0] == 0.5)
+        own = Discretisation(c.lattice, problem, "positive")
+        assert np.allclose(own.theta(Uc, 0)[0], 1.0 - 1.0 / (3.0 * c.lattice.h))

@@ -81,6 +81,44 @@ def negative_density(lattice: Lattice, P: np.ndarray) -> str:
     return _negative(min_density, min_location) if finite else "non-finite chain densities"
 
 
+def path_end(lattice: Lattice, P_before: np.ndarray, P_last: np.ndarray, f_before: float,
+             f_last: float) -> str:
+    """Where a loading path that stalls at load fraction ``f_last`` is heading, from its last
+    two converged states (owned densities ``P_before`` at ``f_before``, ``P_last``).
+
+    Continued linearly in the load, the chain density that reaches zero first: its chain,
+    place, value, rate and the load fraction where it would vanish.  If no density falls, the
+    one that changes fastest.  One phrase, the same on every rank.
+    """
+    mpi = lattice.da.getComm().tompi4py()
+    active = ~lattice.inactive
+    now = P_last.reshape(-1, model.NDIR)[active]
+    rate = (now - P_before.reshape(-1, model.NDIR)[active]) / (f_last - f_before)
+    falling = rate < 0
+    # where each falling density would vanish, as a load fraction (inf where none falls)
+    zero_at = np.where(falling, f_last + now / np.where(falling, -rate, 1.0), np.inf)
+    key = zero_at if falling.any() else -np.abs(rate)
+    x, z = (c.ravel()[active] for c in lattice.owned_coordinates())
+    local = (np.inf, None)
+    if now.size:
+        i = int(np.argmin(key))
+        node, k = divmod(i, model.NDIR)
+        local = (float(key.flat[i]), (float(x[node]), float(z[node]), int(k),
+                                       float(now.flat[i]), float(rate.flat[i]),
+                                       bool(falling.any())))
+    found = [t for t in mpi.allgather(local) if t[1] is not None]
+    any_falling = any(t[1][5] for t in found)
+    _, (xx, zz, k, value, r, _) = min((t for t in found if t[1][5] or not any_falling),
+                                      key=lambda t: t[0])
+    where = f"chain {k} at x = {xx:.4g}, z = {zz:.4g}"
+    per_percent = f"{r / 100:+.3g} per 1 % of the load"
+    if any_falling:
+        return (f"continued from the last two converged states, the density of {where} "
+                f"({value:.3g}, {per_percent}) reaches zero first, at about "
+                f"{100 * (f_last + value / -r):.3g} % of the load")
+    return f"no density falls along the path; the fastest change is {where} ({per_percent})"
+
+
 def _negative(min_density: float, location: tuple[float, float, int]) -> str:
     x, z, k = location
     return f"negative chain density {min_density:.3e} (chain {k} at x = {x:.4g}, z = {z:.4g})"

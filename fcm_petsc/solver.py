@@ -18,7 +18,7 @@ from petsc4py import PETSc
 
 from . import events
 from .assembly import Discretisation
-from .diagnostics import negative_density
+from .diagnostics import negative_density, path_end
 from .direct import background_grows, direct_failure, switch_to_direct
 from .lattice import Lattice
 from .multigrid import LatticeMultigrid, coarse_lattice, interpolation
@@ -33,7 +33,7 @@ KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isu
 
 def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, str], log,
                    scheme: str, coarser: list["SolveStats"], levels: int | None,
-                   on_step=None):
+                   on_step=None, limiter_spacing: float | None = None):
     """Grid sequencing: solve on the lattice of spacing 2h first and interpolate.
 
     The statistics of the coarse solves (also a failed one) are appended to ``coarser``,
@@ -47,6 +47,7 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
 
     Returns the initial guess as ``start(lattice, X)``, to be called once (it frees the coarse
     solution and the interpolation, so the fine solve does not carry them), or None.
+    The coarse solves keep the fine lattice's ``limiter_spacing`` (default ``lattice.h``).
     """
     if levels is None:
         levels = int(fcm_option("fcm_grid_sequence"))
@@ -59,7 +60,8 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
         with coarse_options(), events.GRID_SEQUENCING:
             coarse_solution = solve(problem, coarse, scene_options, log=log, scheme=scheme,
                                     grid_sequence=levels - 1, options_prefix=COARSE_PREFIX,
-                                    on_step=on_step)
+                                    on_step=on_step,
+                                    limiter_spacing=limiter_spacing or lattice.h)
     except SolveError as exc:
         coarser += exc.stats.levels
         log(f"grid sequencing: the coarse solve failed ({exc}); starting from the background")
@@ -78,18 +80,21 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
 
 
 def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStats",
-                      log, unphysical: Callable[[PETSc.Vec], str]) -> bool:
+                      log, unphysical: Callable[[PETSc.Vec], str],
+                      heading: Callable[[PETSc.Vec, PETSc.Vec, float, float], str]) -> bool:
     """Load continuation: reach the full load through solved fractions of it.
 
     Each step starts Newton from the last converged state; a failed step is retried with a
     quarter of the increment, a successful one doubles it.  ``-fcm_continuation_steps``
     bounds the number of attempts, ``-fcm_continuation_min_step`` the smallest increment.
     A converged fraction whose state is unphysical (``unphysical(X)`` says why) ends it: the
-    loading path has left the physical states.
+    loading path has left the physical states.  Where it stalls instead,
+    ``heading(before, last, f_before, f_last)`` says where the path was going (recorded as
+    ``stats.path_end``).
     """
     done, step = 0.0, float(fcm_option("fcm_continuation_first_step"))
     min_step = float(fcm_option("fcm_continuation_min_step"))
-    last = start.copy()
+    last, before, done_before = start.copy(), start.copy(), 0.0
     for _ in range(int(fcm_option("fcm_continuation_steps"))):
         target = min(1.0, done + step)
         last.copy(X)
@@ -97,10 +102,11 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
         ok = attempt(target, X)
         stats.continuation.append((target, ok))
         if ok:
-            done, step = target, 2.0 * step
+            last.copy(before)
+            done_before, done, step = done, target, 2.0 * step
             X.copy(last)
             if done >= 1.0:
-                return True
+                break
             stats.unphysical = unphysical(X)
             if stats.unphysical:
                 break
@@ -110,7 +116,11 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
                 break
     last.copy(X)
     stats.load_reached = done
-    return False
+    if done > 0.0 and done < 1.0 and not stats.unphysical:
+        stats.path_end = heading(before, last, done_before, done)
+    before.destroy()
+    last.destroy()
+    return done >= 1.0
 
 
 @dataclass
@@ -138,6 +148,7 @@ class SolveStats:
     continuation: list[tuple[float, bool]] = field(default_factory=list)  # (load factor, ok)
     load_reached: float = 1.0    # fraction of the load solved when continuation gave up
     unphysical: str = ""         # why the state at load_reached is unphysical (if it is)
+    path_end: str = ""           # where a stalled loading path was heading (diagnostics)
     direct_fallback: str = ""    # "MUMPS LU" where the multigrid was replaced, or why LU failed
     coarser: list["SolveStats"] = field(default_factory=list)  # grid sequencing, coarsest first
 
@@ -178,14 +189,17 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
           log: Callable[[str], None] = lambda line: None,
           scheme: str = "second-order", *, grid_sequence: int | None = None,
           options_prefix: str = "",
-          on_step: Callable[[int, float], None] | None = None) -> Solution:
+          on_step: Callable[[int, float], None] | None = None,
+          limiter_spacing: float | None = None) -> Solution:
     """Solve ``problem`` on ``lattice``; raise :class:`SolveError` if it does not converge.
 
     ``initial(lattice, U)`` may fill the initial guess; the default is the inflow state
     (the background, or zero when linearised), reached through ``grid_sequence`` levels of
     grid sequencing (default ``-fcm_grid_sequence``).  The SNES, KSP and PC read their options
     with ``options_prefix``.  ``log`` and ``on_step``: as for :class:`NewtonSolver` (every
-    solve of the grid sequencing gets them).
+    solve of the grid sequencing gets them); ``limiter_spacing``: the h of the positive
+    scheme's θ (:class:`~fcm_petsc.assembly.Discretisation`), for a lattice standing in for
+    a finer one.
     """
     started = time.perf_counter()
     parallel = lattice.da.getComm().getSize() > 1
@@ -193,9 +207,10 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
         coarser: list[SolveStats] = []
         if initial is None and not problem.linear:
             initial = _grid_sequence(problem, lattice, scene_options, log, scheme, coarser,
-                                     grid_sequence, on_step)
+                                     grid_sequence, on_step, limiter_spacing)
         solution = NewtonSolver(problem, lattice, scheme, options_prefix, log=log,
-                                on_step=on_step).solve(initial)
+                                on_step=on_step,
+                                limiter_spacing=limiter_spacing).solve(initial)
         solution.stats.coarser = coarser
         free_dropped_objects(lattice.da.getComm())
         unused = unused_options()
@@ -205,9 +220,10 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
     if not solution.stats.converged:
         s = solution.stats
         why = ("the linear solver failed there" if s.reason == "DIVERGED_LINEAR_SOLVE" else
-               "Newton found no solution nearby: a load the surface condition cannot carry?")
+               "Newton finds no steady state beyond it")
         stalled = (f"; load continuation stalled at {100 * s.load_reached:.3g} % of the load "
-                   f"after {len(s.continuation)} steps ({why})" if s.continuation else "")
+                   f"after {len(s.continuation)} steps ({why})"
+                   + (f": {s.path_end}" if s.path_end else "") if s.continuation else "")
         if s.unphysical:
             raise UnphysicalPathError(
                 f"no physical solution on the loading path: at {100 * s.load_reached:.3g} % of "
@@ -252,11 +268,12 @@ class NewtonSolver:
 
     def __init__(self, problem: Problem, lattice: Lattice, scheme: str = "second-order",
                  prefix: str = "", *, log: Callable[[str], None] = lambda line: None,
-                 on_step: Callable[[int, float], None] | None = None):
+                 on_step: Callable[[int, float], None] | None = None,
+                 limiter_spacing: float | None = None):
         t0 = time.perf_counter()
         self.problem, self.lattice, self.log, self.on_step = problem, lattice, log, on_step
         self.stats = SolveStats(linear_problem=problem.linear, unknowns=lattice.unknowns)
-        self.disc = Discretisation(lattice, problem, scheme)
+        self.disc = Discretisation(lattice, problem, scheme, limiter_spacing=limiter_spacing)
         self.J = self.disc.create_matrix()
         self.X = lattice.da.createGlobalVec()
         self.F = self.X.duplicate()
@@ -361,9 +378,12 @@ class NewtonSolver:
             max_it = self.snes.getTolerances()[3]
             self.snes.setTolerances(max_it=min(max_it,
                                                int(fcm_option("fcm_continuation_newton_steps"))))
+            def densities(x: PETSc.Vec) -> np.ndarray:
+                return problem.total_density(lattice.owned_array(x))
             converged = _continue_in_load(
-                self.attempt, start, X, stats, self.log, lambda x: negative_density(
-                    lattice, problem.total_density(lattice.owned_array(x))))
+                self.attempt, start, X, stats, self.log,
+                lambda x: negative_density(lattice, densities(x)),
+                lambda a, b, fa, fb: path_end(lattice, densities(a), densities(b), fa, fb))
             self.snes.setTolerances(max_it=max_it)
         if not converged and stats.direct_fallback:
             stats.direct_fallback = direct_failure(self.ksp) or stats.direct_fallback

@@ -5,7 +5,7 @@ import pytest
 
 from collective import MPI_COMM, owned_part, split_lattice
 from fcm_petsc import geometry, model
-from fcm_petsc.diagnostics import NEGATIVE_TOLERANCE, check
+from fcm_petsc.diagnostics import NEGATIVE_TOLERANCE, check, path_end
 
 SHAPES = {"rows": (31, 12), "columns": (9, 41), "both": (20, 20)}
 BACKGROUND = model.family_background("A", 0.5)      # σ_xz,bg ≠ 0: its subtraction shows
@@ -82,3 +82,24 @@ def test_round_off_negatives_are_physical(split):
     assert check(L, owned_part(L, P), BACKGROUND, APPLIED).physical
     P[node] = -2.0 * NEGATIVE_TOLERANCE * P.max()
     assert not check(L, owned_part(L, P), BACKGROUND, APPLIED).physical
+
+
+def test_path_end_names_the_density_that_reaches_zero_first(split):
+    """Two converged states of a loading path, at 40 % and 50 % of the load: continued
+    linearly, the density at the last rank's node (1 -> 0.5: zero at 60 %) vanishes before the
+    one on rank 0 (1 -> 0.9: zero at 140 %), whatever the split."""
+    L = split_lattice(split, SHAPES, spacing=0.5)
+    node = last_ranks_node(L)
+    before = np.random.default_rng(5).uniform(0.5, 2.0, (L.nz, L.nx, 6))
+    last = before + 0.01                                  # the rest rises
+    before[node + (2,)], last[node + (2,)] = 1.0, 0.5
+    before[0, 0, 4], last[0, 0, 4] = 1.0, 0.9
+    text = path_end(L, owned_part(L, before), owned_part(L, last), 0.4, 0.5)
+    x, z = geometry.node_coordinates(L.nz, L.nx, L.h)
+    assert f"chain 2 at x = {x[node]:.4g}, z = {z[node]:.4g}" in text, text
+    assert "(0.5, -0.05 per 1 % of the load)" in text and "at about 60 % of the load" in text
+    # nothing falls: the fastest change is named instead
+    last = before + 0.01
+    last[node + (1,)] += 0.5
+    text = path_end(L, owned_part(L, before), owned_part(L, last), 0.4, 0.5)
+    assert text.startswith("no density falls") and f"chain 1 at x = {x[node]:.4g}" in text

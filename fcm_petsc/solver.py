@@ -58,10 +58,10 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
         f"(spacing {coarse.h:g}) first")
     try:
         with coarse_options(), events.GRID_SEQUENCING:
-            coarse_solution = solve(problem, coarse, scene_options, log=log, scheme=scheme,
-                                    grid_sequence=levels - 1, options_prefix=COARSE_PREFIX,
-                                    on_step=on_step,
-                                    limiter_spacing=limiter_spacing or lattice.h)
+            coarse_solution = solve_scheme(problem, coarse, scene_options, log=log,
+                                           scheme=scheme, grid_sequence=levels - 1,
+                                           options_prefix=COARSE_PREFIX, on_step=on_step,
+                                           limiter_spacing=limiter_spacing or lattice.h)
     except SolveError as exc:
         coarser += exc.stats.levels
         log(f"grid sequencing: the coarse solve failed ({exc}); starting from the background")
@@ -189,9 +189,63 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
           log: Callable[[str], None] = lambda line: None,
           scheme: str = "second-order", *, grid_sequence: int | None = None,
           options_prefix: str = "",
-          on_step: Callable[[int, float], None] | None = None,
-          limiter_spacing: float | None = None) -> Solution:
-    """Solve ``problem`` on ``lattice``; raise :class:`SolveError` if it does not converge.
+          on_step: Callable[[int, float], None] | None = None) -> Solution:
+    """Solve ``problem`` on ``lattice`` with ``scheme``; raise :class:`SolveError` if it does
+    not converge.  Arguments as for :func:`solve_scheme`.
+
+    The ``positive`` scheme of a nonlinear problem is the trapezoidal rule's solution where
+    that is non-negative (second order, rows conserved to round-off), and the limited scheme's
+    (θ = max(½, 1 - 1/(h r))) only where it is not: the trapezoidal rule is solved first, and
+    its solves are recorded before the limited scheme's (``stats.coarser``) when that follows.
+    Solving the limited scheme directly costs Newton its smoothness (θ has a kink at h r = 2:
+    on a depth-200 scene Newton from the background on the spacing-1 grid-sequencing lattice
+    diverged, where the trapezoidal rule converges in 39 steps) and can end
+    at an extra, limited solution (a 60° load on a periodic 40 x 20 slab: min density 0.22,
+    row forces 2 % off, where the trapezoidal solution has 0.40, rows to round-off).
+    """
+    args = dict(initial=initial, log=log, grid_sequence=grid_sequence,
+                options_prefix=options_prefix, on_step=on_step)
+    if scheme != "positive" or problem.linear:
+        return solve_scheme(problem, lattice, scene_options, scheme=scheme, **args)
+    log("positive scheme: the trapezoidal rule first")
+    try:
+        first = solve_scheme(problem, lattice, scene_options, scheme="second-order", **args)
+    except SolveError as exc:
+        spent, why = exc.stats.levels, str(exc)
+    else:
+        why = _negative(first)
+        if not why:
+            log("positive scheme: the trapezoidal solution is non-negative: kept")
+            return first
+        why = f"a {why}"
+        spent = first.stats.levels
+        first.U.destroy()
+    log(f"positive scheme: the trapezoidal rule's solve is not the answer ({why}); solving "
+        "with the limiter")
+    try:
+        solution = solve_scheme(problem, lattice, scene_options, scheme="positive", **args)
+    except SolveError as exc:
+        exc.stats.coarser = spent + exc.stats.coarser
+        raise
+    solution.stats.coarser = spent + solution.stats.coarser
+    return solution
+
+
+def _negative(solution: "Solution") -> str:
+    """"" if ``solution``'s densities are finite and non-negative, else what and where (the
+    same on every rank)."""
+    return negative_density(solution.lattice, solution.densities())
+
+
+def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
+                 initial: Callable[[Lattice, PETSc.Vec], None] | None = None,
+                 log: Callable[[str], None] = lambda line: None,
+                 scheme: str = "second-order", *, grid_sequence: int | None = None,
+                 options_prefix: str = "",
+                 on_step: Callable[[int, float], None] | None = None,
+                 limiter_spacing: float | None = None) -> Solution:
+    """Solve ``problem`` on ``lattice`` with ``scheme`` as it is; raise :class:`SolveError`
+    if it does not converge.
 
     ``initial(lattice, U)`` may fill the initial guess; the default is the inflow state
     (the background, or zero when linearised), reached through ``grid_sequence`` levels of

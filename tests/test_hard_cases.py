@@ -225,9 +225,11 @@ def test_zero_background_with_merging_stops_at_the_first_negative_state(write_sc
     assert r.returncode == 3 and a is None
     assert "no physical solution on the loading path: at 10 % of the load" in r.stderr
     assert "negative chain density" in r.stderr and "x =" in r.stderr
-    # both lattices of grid sequencing (spacing 0.5 and 0.25) stop there: measured 22 Newton
-    # steps in all, where the multigrid and continuation down to 1e-4 took several hundred
-    assert r.stdout.count("  step ") < 60
+    # the trapezoidal attempt and then the positive scheme stop there, each on both lattices
+    # of grid sequencing (spacing 0.5 and 0.25): measured 60 step lines in all, where the
+    # multigrid and continuation down to 1e-4 took several hundred
+    assert r.stdout.count("  step ") < 100
+    assert "trapezoidal rule's solve is not the answer" in r.stdout
 
 
 @pytest.mark.parametrize("loads", [(NORMAL(9.5), NORMAL(10.5)),

@@ -55,7 +55,11 @@ def test_written_history_and_solve_index(write_scene, tmp_path):
         g = f["solver"]
         solves = g["residual_solve"][...]
         history = g["residual_history"][...]
-        continuation_steps = r.stdout.count("load continuation: load factor")
+        # the file's solver group is the positive scheme's solve, after the trapezoidal
+        # attempt (which goes negative under this load)
+        assert "solving with the limiter" in r.stdout
+        positive = r.stdout.split("solving with the limiter")[-1]
+        continuation_steps = positive.count("load continuation: load factor")
         assert continuation_steps >= 2
         assert solves.max() + 1 == 1 + continuation_steps
         assert len(history) == g.attrs["newton_iterations"] + solves.max() + 1

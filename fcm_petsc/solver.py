@@ -28,6 +28,12 @@ from .options import (COARSE_PREFIX, coarse_options, fcm_option, options_in_forc
 from .problem import Problem
 
 SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
+#: A SNES that stops on a small step (CONVERGED_SNORM_RELATIVE) has converged only if the
+#: residual fell too: by this factor, or below the floor.  The trust-region Newton stopped so
+#: at |F| = 1.4 (from 1.5) on scenes that have no solution; converged solves end far below
+#: (snes_rtol 1e-10, snes_atol 1e-12).
+SNORM_RESIDUAL_DROP = 1e-6
+SNORM_RESIDUAL_FLOOR = 1e-9
 KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isupper()}
 
 
@@ -400,10 +406,15 @@ class NewtonSolver:
         stats.residual_solve += [stats.solves] * len(history)
         stats.residual_history += history
         stats.solves += 1
-        stats.reason = SNES_REASONS.get(snes.getConvergedReason(), str(snes.getConvergedReason()))
+        reason = snes.getConvergedReason()
+        stats.reason = SNES_REASONS.get(reason, str(reason))
         kr = self.ksp.getConvergedReason()
         stats.linear_reason = KSP_REASONS.get(kr, str(kr))
-        return snes.getConvergedReason() > 0 and (not self.problem.linear or kr > 0)
+        if reason == PETSc.SNES.ConvergedReason.CONVERGED_SNORM_RELATIVE and history and \
+                history[-1] > max(SNORM_RESIDUAL_DROP * history[0], SNORM_RESIDUAL_FLOOR):
+            stats.reason += f" at |F| = {history[-1]:.3e} of {history[0]:.3e}: not a solution"
+            return False
+        return reason > 0 and (not self.problem.linear or kr > 0)
 
     def solve(self, initial: Callable[[Lattice, PETSc.Vec], None] | None = None) -> Solution:
         """Newton from ``initial(lattice, X)`` (default: the inflow state); the SNES and the

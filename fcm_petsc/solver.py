@@ -219,7 +219,7 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
     except SolveError as exc:
         spent, why = exc.stats.levels, str(exc)
     else:
-        why = _negative(first)
+        why = negative_density(lattice, first.densities())
         if not why:
             log("positive scheme: the trapezoidal solution is non-negative: kept")
             return first
@@ -235,12 +235,6 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
         raise
     solution.stats.coarser = spent + solution.stats.coarser
     return solution
-
-
-def _negative(solution: "Solution") -> str:
-    """"" if ``solution``'s densities are finite and non-negative, else what and where (the
-    same on every rank)."""
-    return negative_density(solution.lattice, solution.densities())
 
 
 def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, str],

@@ -17,7 +17,8 @@ import pytest
 
 from conftest import MPI_ENV, ROOT
 
-STUDIES = ("accuracy", "workprecision", "solvers", "workunits", "iterations", "parallel")
+STUDIES = ("accuracy", "workprecision", "solvers", "workunits", "iterations", "parallel",
+           "domain")
 
 
 @pytest.fixture(scope="module")
@@ -84,6 +85,39 @@ def test_observed_orders_against_the_exact_solution(quick_out):
     # the same equations, so their errors differ by the linear solver's tolerance (1e-12)
     # only, far below 1e-6 of the orders
     assert orders("positive") == pytest.approx(orders("second-order"), rel=1e-6)
+
+
+@pytest.mark.mpi
+def test_domain_study_errors_fall_with_the_box_and_the_rule_holds(quick_out):
+    out, _ = quick_out
+    table = rows(out / "domain.csv")
+
+    def errors(series, key, column, plane=None):
+        pts = sorted((float(r[key]), float(r[column])) for r in table
+                     if r["series"] == series and r[column] and
+                     (plane is None or float(r["plane"]) == plane))
+        return [e for _, e in pts]
+
+    # quick plan: planes z = 2, 4; reference box 32 x 16.  Each series ends at its reference,
+    # whose error is 0 by construction; before it the error falls as the box grows (measured
+    # z = 4: width 6.8 % -> 1.5 %, depth 2.2 % at depth 8, layer 11.8 % -> 0.82 %).
+    for series, key, column, plane in (("width", "width", "err_z2", None),
+                                       ("width", "width", "err_z4", None),
+                                       ("depth", "depth", "err_z2", None),
+                                       ("layer", "width", "err_z4", 4.0)):
+        e = errors(series, key, column, plane)
+        assert e[-1] == 0.0 and all(a > b for a, b in zip(e, e[1:])), (series, column, e)
+    # the spacing series converges at second order: error ratio per halving 4 (measured 5.4,
+    # 4.3 at z = 2 from h = 1 and 0.5; h r = 3 at h = 1 is far from asymptotic, hence >= 3)
+    e = errors("spacing", "spacing", "err_z2")[::-1]            # coarsest first
+    assert e[0] / e[1] >= 3.0 and e[1] / e[2] >= 3.0, e
+    # the rule's claim, checked by the study's own verification run: the chosen box is within
+    # its tolerance of the best estimate (reference box + the spacing series' correction)
+    rule = [r for r in rows(out / "domain_rule.csv") if r["kind"] == "plane" and r["reached"] == "True"]
+    assert rule
+    for r in rule:
+        assert float(r["bound"]) <= float(r["tolerance"])
+        assert float(r["verified"]) <= float(r["tolerance"]), r
 
 
 @pytest.mark.mpi

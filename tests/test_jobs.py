@@ -246,6 +246,11 @@ def test_depth_study_runs_end_to_end_and_writes_table_and_figure(tmp_path):
     assert "[2/2] H = 4" in r.stdout
     rows = list(csv.DictReader(open(out / "depth_study.csv")))
     assert [round(float(row["H"])) for row in rows] == [2, 4]
+    # no --aspect: the domain rule's width for the base of a layer to 1 % (8 H at H = 4)
+    from fcm_petsc.bench import domain_rule
+    aspect = domain_rule.layer_box(4.0, 0.01).width / 4.0
+    assert "the domain rule's for the base of a layer to 0.01" in r.stdout
+    assert [float(row["width"]) for row in rows] == [2 * aspect, 4 * aspect]
     widths = [float(row["base_fwhm"]) for row in rows]
     peaks = [float(row["base_peak"]) for row in rows]
     assert 0 < widths[0] < widths[1] and peaks[0] > peaks[1] > 0, rows

@@ -63,6 +63,39 @@ ITERATION_MODES = {
 
 
 @dataclass(frozen=True)
+class DomainPlan:
+    """Sizes of the ``domain`` study (lengths in λ).
+
+    The response σ_zz − σ_zz,bg on the horizontal ``planes`` (|x − x_load| ≤ ``window``) is
+    compared with the ``reference`` domain's (width, depth), at ``spacing``, as the width varies
+    at the reference depth (``widths``), as the depth varies at the reference width
+    (``depths``), and, for the base of a layer (the plane is the bottom row), as the width
+    varies at depth = plane (``widths``).  The discretisation error comes from ``spacings``
+    (halving, ending with two levels finer than ``spacing``) on ``spacing_domain``.
+    """
+    planes: tuple[float, ...]
+    window: float
+    spacing: float
+    reference: tuple[float, float]
+    widths: tuple[float, ...]
+    depths: tuple[float, ...]
+    spacing_domain: tuple[float, float]
+    spacings: tuple[float, ...]
+    tolerances: tuple[float, ...] = (1e-2, 1e-3)
+
+
+DOMAIN_FULL = DomainPlan(
+    planes=(4.0, 8.0, 16.0), window=12.0, spacing=0.5, reference=(256.0, 128.0),
+    widths=(24.0, 32.0, 48.0, 64.0, 96.0, 128.0, 192.0),
+    depths=(8.0, 12.0, 16.0, 24.0, 32.0, 48.0, 64.0, 96.0),
+    spacing_domain=(64.0, 32.0), spacings=(1.0, 0.5, 0.25, 0.125))
+DOMAIN_QUICK = DomainPlan(
+    planes=(2.0, 4.0), window=4.0, spacing=0.5, reference=(32.0, 16.0),
+    widths=(8.0, 16.0), depths=(4.0, 8.0),
+    spacing_domain=(16.0, 8.0), spacings=(1.0, 0.5, 0.25, 0.125))
+
+
+@dataclass(frozen=True)
 class Plan:
     """Sizes of one mode (``full`` or ``quick``)."""
     name: str
@@ -79,6 +112,7 @@ class Plan:
     repeats: int
     time_limit: float                # seconds per run
     repeat_below: float              # repeat a run only if one took less than this (s)
+    domain: DomainPlan = DOMAIN_FULL
     solvers: tuple[str, ...] = tuple(SOLVERS)
     load_width: float = 1.0
     extra: dict = field(default_factory=dict)
@@ -107,7 +141,7 @@ QUICK = Plan(
     solver_spacings=(0.25, 0.125),
     depth_spacing=0.5, depths=(5.0, 10.0),
     parallel_spacing=0.125, repeats=1, time_limit=60.0, repeat_below=5.0,
-    solvers=("mg", "mumps", "gamg", "bjacobi-ilu"),
+    domain=DOMAIN_QUICK, solvers=("mg", "mumps", "gamg", "bjacobi-ilu"),
 )
 
 

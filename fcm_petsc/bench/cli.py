@@ -1,6 +1,6 @@
 """``fcm-bench [STUDY ...] [--out DIR] [--quick] [options] [PETSc options]``.
 
-Studies: ``accuracy``, ``workprecision``, ``solvers``, ``workunits``, ``iterations``,
+Studies: ``accuracy``, ``workprecision``, ``solvers``, ``workunits``, ``iterations``, ``domain``,
 ``parallel``, ``report`` or ``all`` (the default: every study, then the report).  Run it under
 ``mpirun -n 2`` to measure on two ranks; ``parallel`` needs at least two ranks and relaunches
 itself under ``mpirun -n 2`` when started on one.  This program's own flags are taken out of

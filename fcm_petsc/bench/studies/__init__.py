@@ -10,7 +10,8 @@ from __future__ import annotations
 import importlib
 
 #: The studies in the order ``fcm-bench all`` runs them.
-STUDIES = ("accuracy", "workprecision", "solvers", "workunits", "iterations", "parallel")
+STUDIES = ("accuracy", "workprecision", "solvers", "workunits", "iterations", "parallel",
+           "domain")
 
 
 def run(study: str, bench) -> list[dict]:

@@ -267,6 +267,26 @@ def test_depth_study_runs_end_to_end_and_writes_table_and_figure(tmp_path):
     assert "--dependency=afterany:" in lines[2] and "--collect-only" in lines[2]
 
 
+def test_deep_response_sets_ladders_side_by_side_with_local_exponents(tmp_path):
+    out = tmp_path / "deep"
+    # ladders: both models at h = 0.5, 1 and 1.5 times the rule's width (6 H at H = 8);
+    # 12,000 unknowns leave the 9 H ladders one rung each: left out
+    r = _script(JOBS / "deep_response", "--depths", "4", "8", "--spacings", "0.5", "--widths",
+                "1", "1.5", "--max-unknowns", "12000", "--out", out)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "nonlinear_h0p5_w9: left out" in r.stdout and "linearised_h0p5_w9: left out" in r.stdout
+    rows = list(csv.DictReader(open(out / "deep_response.csv")))
+    assert sorted({row["ladder"] for row in rows}) == ["linearised_h0p5_w6", "nonlinear_h0p5_w6"]
+    for row in rows:
+        first = float(row["H"]) < 5
+        assert (row["exp_base_fwhm"] == "nan") == first
+        if not first:        # the response widens and weakens with depth
+            assert 0 < float(row["exp_base_fwhm"]) < 1.5 and -1.5 < float(row["exp_base_peak"]) < 0
+    table = (out / "deep_response.md").read_text()
+    assert "| 4 → 8 |" in table and "Flamant" in table
+    assert (out / "deep_response.png").stat().st_size > 10_000
+
+
 def test_sbatch_template_runs_with_mpirun_and_passes_exit_status(tmp_path):
     scene = tmp_path / "tiny.toml"
     scene.write_text(scene_text(width=6.0, depth=3.0, spacing=0.5, loads=((3.0, 0.5, 90.0, 1.0),)))

@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from ...geometry import ROW_FACTOR, lattice_shape
+from ...numerics import SCHEMES
 from ..cases import DomainPlan, scene_dict, unknowns
 from ..measure import describe_run, gather_field, response_field
 from ..tables import markdown_table, num, pct, secs, write_csv
@@ -62,12 +63,8 @@ width of the layer series and the coarsest spacing whose errors add up to the to
 
 
 def _scene(b: Bench, width: float, depth: float, h: float) -> dict:
-    return scene_dict("normal", b.plan, h, _default_scheme(), width=width, depth=depth)
-
-
-def _default_scheme() -> str:
-    from ...numerics import SCHEMES
-    return SCHEMES[0]
+    """The study's scene: the bench's normal scene in this box, the default scheme."""
+    return scene_dict("normal", b.plan, h, SCHEMES[0], width=width, depth=depth)
 
 
 def _offsets(plan: DomainPlan) -> np.ndarray:

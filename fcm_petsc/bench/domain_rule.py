@@ -15,12 +15,13 @@ not scaled.
 """
 from __future__ import annotations
 
-import csv
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from .tables import read_csv
 
 RULE_FILE = Path(__file__).with_name("data") / "domain_rule.csv"
 ERRORS_FILE = Path(__file__).with_name("data") / "domain_errors.csv"
@@ -42,23 +43,8 @@ class Box:
 
 
 def rows(path: Path = RULE_FILE) -> list[dict]:
-    """The rule's rows (numbers as floats; ``reached`` as a bool)."""
-    out = []
-    with open(path, newline="") as f:
-        for r in csv.DictReader(f):
-            row = {}
-            for k, v in r.items():
-                if v in ("True", "False"):
-                    row[k] = v == "True"
-                elif v == "":
-                    row[k] = None
-                else:
-                    try:
-                        row[k] = float(v)
-                    except ValueError:
-                        row[k] = v
-            out.append(row)
-    return out
+    """The rule's rows (numbers as numbers, an empty cell nan, ``reached`` a bool)."""
+    return read_csv(path)
 
 
 def _measured(kind: str, tolerance: float, path: Path) -> list[dict]:
@@ -112,7 +98,7 @@ def estimate(width: float, depth: float, spacing: float, z: float, *, base: bool
 
     def series(name: str, key: str) -> list[tuple[float, float]]:
         return sorted((r[key], r[column]) for r in table
-                      if r["series"] == name and r["status"] == "ok" and r[column] is not None
+                      if r["series"] == name and r["status"] == "ok" and math.isfinite(r[column])
                       and (not base or name != "layer" or r["plane"] == plane))
 
     h_points = series("spacing", "spacing")[1:]          # the finest is the reference's

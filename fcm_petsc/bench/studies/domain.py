@@ -184,13 +184,23 @@ def _cost(p: float, rows: list[dict]):
     return lambda n: c * n ** p
 
 
-def _series_errors(rows: list[dict], series: str, key: str, z: float) -> dict[float, float]:
+def _series_errors(rows: list[dict], series: str, key: str, z: float,
+                   plane: float | None = None) -> dict[float, float]:
+    """``{row[key]: error on the plane z}`` of a series' converged runs (of one layer ``plane``)."""
     out = {}
     for r in rows:
         e = r.get(f"err_z{z:g}", math.nan)
-        if r.get("series") == series and r.get("status") == "ok" and np.isfinite(e):
+        if r.get("series") == series and r.get("status") == "ok" and np.isfinite(e) \
+                and (plane is None or r.get("plane") == plane):
             out[float(r[key])] = e
     return out
+
+
+def _spacing_errors(plan: DomainPlan, rows: list[dict], z: float) -> dict[float, float]:
+    """The spacing series' errors without its finest level (whose error is the Richardson
+    reference's own by construction)."""
+    return {h: e for h, e in _series_errors(rows, "spacing", "spacing", z).items()
+            if h >= plan.spacings[-2]}
 
 
 def _rule(b: Bench, rows: list[dict], p: float) -> list[dict]:
@@ -201,8 +211,7 @@ def _rule(b: Bench, rows: list[dict], p: float) -> list[dict]:
     for z, tol in itertools.product(plan.planes, plan.tolerances):
         ew = _series_errors(rows, "width", "width", z)
         ed = _series_errors(rows, "depth", "depth", z)
-        eh = _series_errors(rows, "spacing", "spacing", z)
-        eh = {h: e for h, e in eh.items() if h >= plan.spacings[-2]}     # finest two are the ref
+        eh = _spacing_errors(plan, rows, z)
         best = None
         for (w, a), (d, c), (h, e) in itertools.product(ew.items(), ed.items(), eh.items()):
             if a + c + e > tol:
@@ -226,11 +235,8 @@ def _layer_rule(b: Bench, rows: list[dict]) -> list[dict]:
     plan = b.plan.domain
     out = []
     for z, tol in itertools.product(plan.planes, plan.tolerances):
-        ew = {float(r["width"]): r[f"err_z{z:g}"] for r in rows
-              if r.get("series") == "layer" and r.get("plane") == z and r.get("status") == "ok"
-              and np.isfinite(r.get(f"err_z{z:g}", math.nan))}
-        eh = {h: e for h, e in _series_errors(rows, "spacing", "spacing", z).items()
-              if h >= plan.spacings[-2]}
+        ew = _series_errors(rows, "layer", "width", z, plane=z)
+        eh = _spacing_errors(plan, rows, z)
         options = [(w, h, a + e) for (w, a), (h, e) in itertools.product(ew.items(), eh.items())
                    if np.isfinite(a + e) and a + e <= tol]
         if not options:

@@ -46,10 +46,13 @@ COMMON_DEFAULTS = {
     "mg_levels_sub_pc_type": "ilu",
 }
 #: Nonlinear ones use Newton with an l2 line search (bt needs ~50 % more steps on the
-#: normal-load scenes) and Eisenstat-Walker inexact linear solves.
+#: normal-load scenes) and Eisenstat-Walker inexact linear solves, each at least to a relative
+#: 1e-2: with PETSc's 0.3 first and 0.9 largest, the rough Newton directions wander on deep and
+#: wide domains (depth 200, width 800, spacing 2: 50 steps without converging; capped: 13).
 NONLINEAR_DEFAULTS = {"snes_type": "newtonls", "snes_linesearch_type": "l2",
-                      "snes_ksp_ew": "true", "snes_rtol": "1e-10", "snes_stol": "1e-12",
-                      "ksp_rtol": "1e-8"}
+                      "snes_ksp_ew": "true", "snes_ksp_ew_rtol0": "0.01",
+                      "snes_ksp_ew_rtolmax": "0.01", "snes_rtol": "1e-10",
+                      "snes_stol": "1e-12", "ksp_rtol": "1e-8"}
 LINEAR_DEFAULTS = {"snes_type": "ksponly", "ksp_rtol": "1e-12", "ksp_atol": "1e-13"}
 #: On more than one rank the multigrid's Galerkin products ``Pᵀ A P`` use PETSc's all-at-once
 #: algorithm, which keeps no intermediate products for their reuse (PETSc's default for
@@ -321,7 +324,7 @@ def markdown() -> str:
         "",
         *defaults(COMMON_DEFAULTS),
         "Nonlinear scenes (merging on, not linearised): Newton with Eisenstat-Walker inexact",
-        "linear solves:",
+        "linear solves, each to at least a relative 1e-2:",
         "",
         *defaults(NONLINEAR_DEFAULTS),
         "Linear scenes (no merging, or linearised): one linear solve:",

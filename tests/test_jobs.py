@@ -269,14 +269,21 @@ def test_depth_study_runs_end_to_end_and_writes_table_and_figure(tmp_path):
 
 def test_deep_response_sets_ladders_side_by_side_with_local_exponents(tmp_path):
     out = tmp_path / "deep"
-    # ladders: both models at h = 0.5, 1 and 1.5 times the rule's width (6 H at H = 8);
-    # 12,000 unknowns leave the 9 H ladders one rung each: left out
+    # ladders: both models at h = 0.5, 1 and 1.5 times the rule's width (6 H at H = 8), force
+    # 0.5; 12,000 unknowns leave the 9 H ladders one rung each: left out
     r = _script(JOBS / "deep_response", "--depths", "4", "8", "--spacings", "0.5", "--widths",
-                "1", "1.5", "--max-unknowns", "12000", "--out", out)
+                "1", "1.5", "--max-unknowns", "12000", "--load", "0.5", "--out", out)
     assert r.returncode == 0, r.stdout + r.stderr
-    assert "nonlinear_h0p5_w9: left out" in r.stdout and "linearised_h0p5_w9: left out" in r.stdout
+    assert "nonlinear_h0p5_w9_F0p5: left out" in r.stdout, r.stdout
+    assert "linearised_h0p5_w9_F0p5: left out" in r.stdout
     rows = list(csv.DictReader(open(out / "deep_response.csv")))
-    assert sorted({row["ladder"] for row in rows}) == ["linearised_h0p5_w6", "nonlinear_h0p5_w6"]
+    assert sorted({row["ladder"] for row in rows}) == ["linearised_h0p5_w6_F0p5",
+                                                       "nonlinear_h0p5_w6_F0p5"]
+    for row in rows:
+        # peaks per unit force: p.H/F near Flamant's 2/pi (measured 0.69-1.0 for these
+        # layers); the unnormalised p.H of force 0.5 would be half of that
+        assert float(row["load"]) == 0.5
+        assert 0.6 < float(row["base_peak_times_H"]) < 1.2, row
     for row in rows:
         first = float(row["H"]) < 5
         assert (row["exp_base_fwhm"] == "nan") == first

@@ -32,8 +32,9 @@ def test_packaged_rule_covers_every_plane_and_tolerance_and_keeps_its_claims():
             # and the box solved afterwards met it against the best estimate of the answer
             assert r["verified"] <= r["tolerance"], r
             assert r["depth"] >= r["plane"]
-    # the 1 % rule is reached on every plane, for planes inside the layer and for layer bases
-    assert all(r["reached"] for r in rows if r["tolerance"] == 0.01)
+    # both tolerances are reached on every plane, inside the layer and at layer bases (0.1 %
+    # at z = 4, 8 since the spacing series has an h = 0.0625 level)
+    assert all(r["reached"] for r in rows)
 
 
 def test_boxes_scale_with_depth_beyond_the_measured_planes(tmp_path):
@@ -62,7 +63,7 @@ def test_boxes_scale_with_depth_beyond_the_measured_planes(tmp_path):
 
 def test_estimate_adds_the_measured_errors_and_refuses_boxes_smaller_than_measured():
     # 96 x 32 at h = 0.5 on z = 16 is a measured box of every series: width 96 -> 0.139 %,
-    # depth 32 -> 0.0725 %, spacing 0.5 -> 0.366 % (docs/domain-rule.md); their sum exactly
+    # depth 32 -> 0.0725 %, spacing 0.5 -> 0.367 % (docs/domain-rule.md); their sum exactly
     rows = {(r["series"], r["width"], r["depth"], r["spacing"]): r
             for r in domain_rule.rows(domain_rule.ERRORS_FILE)}
     expected = (rows[("width", 96.0, 128.0, 0.5)]["err_z16"]

@@ -88,7 +88,7 @@ DOMAIN_FULL = DomainPlan(
     planes=(4.0, 8.0, 16.0), window=12.0, spacing=0.5, reference=(256.0, 128.0),
     widths=(24.0, 32.0, 48.0, 64.0, 96.0, 128.0, 192.0),
     depths=(8.0, 12.0, 16.0, 24.0, 32.0, 48.0, 64.0, 96.0),
-    spacing_domain=(64.0, 32.0), spacings=(1.0, 0.5, 0.25, 0.125))
+    spacing_domain=(64.0, 32.0), spacings=(1.0, 0.5, 0.25, 0.125, 0.0625))
 DOMAIN_QUICK = DomainPlan(
     planes=(2.0, 4.0), window=4.0, spacing=0.5, reference=(32.0, 16.0),
     widths=(8.0, 16.0), depths=(4.0, 8.0),

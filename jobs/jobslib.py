@@ -5,6 +5,7 @@ folders, and finding the project's Python.  Serial code: no PETSc, no MPI import
 """
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import shlex
@@ -69,6 +70,18 @@ def _toml_value(value: Any) -> str:
     if isinstance(value, Mapping):
         return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in value.items()) + "}"
     raise TypeError(f"cannot write {value!r} as TOML")
+
+
+def load_force(text: str) -> float:
+    """``argparse`` type of the jobs' ``--load``: a force in (0, 1000] (peaks are reported per
+    unit force; 1000 is the strongest load the hard-case table measured)."""
+    try:
+        force = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 < force <= 1e3:
+        raise argparse.ArgumentTypeError(f"{force:g}: the force must be in (0, 1000]")
+    return force
 
 
 def scene_toml(scene: Mapping[str, Any], comment: str = "") -> str:

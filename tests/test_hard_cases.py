@@ -246,9 +246,8 @@ def test_overlapping_and_many_loads(write_scene, tmp_path, loads):
 @pytest.mark.mpi
 @pytest.mark.slow
 def test_deep_domain_on_two_ranks(write_scene, tmp_path):
-    """Depth 100, width 200, spacing 0.5: 558,192 unknowns; grid sequencing's spacing-1 lattice
-    needs damped Newton from the background, as in deeper domains.  (Depth 200 x 400, 2.2 M
-    unknowns, took a third of the suite's time; it is measured in docs/hard-cases.md.)"""
+    """Depth 100, width 200, spacing 0.5: 558,192 unknowns.  (Depth 200 x 400, 2.2 M unknowns,
+    took a third of the suite's time; it is measured in docs/hard-cases.md.)"""
     r, a = outcome(write_scene, tmp_path, width=200.0, depth=100.0, spacing=0.5,
                    loads=(NORMAL(100.0),), nprocs=2)
     assert_physical(r, a)

@@ -45,13 +45,14 @@ The scheme (scene key ``[numerics] scheme``) fixes θ along each characteristic:
   100, width 200, where the trapezoidal rule converges in 13 steps).
 
 Every row is scaled by ``1/h`` so the
-operator's rows have one scale on every level of a multigrid hierarchy.  The Jacobian is
-preallocated exactly, with the sparsity of the scene's effects.
+operator's rows have one scale on every level of a multigrid hierarchy.  The Jacobian holds
+exactly the sparsity of the scene's effects, in compressed rows built once per lattice
+(:func:`matrix_on_arrays`); an assembly is a gather of the numpy entries into them.
 """
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Iterable, Iterator
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
 from petsc4py import PETSc
@@ -206,16 +207,12 @@ class Discretisation:
             yield _dof(own[r], k), _dof(own[r][:, None], self._image_columns[k])
 
     def create_matrix(self) -> PETSc.Mat:
-        """An AIJ matrix preallocated exactly for this Jacobian, with the lattice's
-        local-to-global map."""
+        """An AIJ matrix on exactly this Jacobian's nonzeros, its values in arrays that
+        :meth:`assemble_jacobian` fills by one gather from :meth:`jacobian_values`."""
         L = self.lattice
-        A = preallocated_aij(((L.lgmap[r], L.lgmap[c]) for r, c in self._pattern()),
-                             L.dof_range, L.dof_range, L.da.getComm())
-        lgmap = PETSc.LGMap().create(L.lgmap, 1, L.da.getComm())   # (per dof: the DMDA's
-        A.setLGMap(lgmap)                                             # is per node)
-        lgmap.destroy()
-        A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
-        return A
+        width = len(self._offsets) + len(self._up_offsets)
+        return matrix_on_arrays(lambda: ((L.lgmap[r], L.lgmap[c]) for r, c in self._pattern()),
+                                width, L.dof_range, L.dof_range, L.da.getComm())
 
     @events.logged("jacobian_values")
     def jacobian_values(self, U: np.ndarray) -> np.ndarray:
@@ -226,7 +223,7 @@ class Discretisation:
         temporaries.
         """
         L, h, pb = self.lattice, self.lattice.h, self.problem
-        A = pb.source_jacobian(U)
+        n_up = len(self._up_offsets)     # (a leading part of the offsets)
         S = pb.source(U) if self.scheme == "positive" else None
         own = L.owned
         V = np.zeros((NDIR * L.n_owned, len(self._offsets) + len(self._up_offsets)))
@@ -246,13 +243,14 @@ class Discretisation:
             theta, dtheta_dr = (np.broadcast_to(t, own.shape)[r] for t in self.theta(U, k))
             v = rows(r.size)
             v_here, v_up = v[:, :m.size], v[:, m.size:]
-            np.multiply(-theta[:, None], A[own[r][:, None], k, m], out=v_here)
+            B = pb.source_bands(U, k)     # dS_k/dP_{k+o}, in the order of self._offsets
+            np.multiply(-theta[:, None], np.take(B, own[r], axis=0), out=v_here)
             v_here += (m == k) / h
-            np.multiply(-(1 - theta)[:, None], A[up[:, None], k, m_up], out=v_up)
+            np.multiply(-(1 - theta)[:, None], np.take(B[:, :n_up], up, axis=0), out=v_up)
             v_up -= (m_up == k) / h
-            if S is not None:
+            dr = pb.loss_rate_gradient(k)[m_up]
+            if S is not None and dr.any():
                 # θ depends on the upstream loss rate: ∂F/∂U_m(u) += (S(u) - S(r)) ∂θ/∂r ∂r/∂U_m
-                dr = pb.loss_rate_jacobian(U[up], k)[:, m_up]
                 v_up += ((S[up, k] - S[own[r], k]) * dtheta_dr)[:, None] * dr
             rows(self.inflow_rows[k].size)[:, 0] = 1.0 / h
         for k in SURFACE_CHAINS:
@@ -269,27 +267,118 @@ class Discretisation:
             theta, dtheta_dr = (np.broadcast_to(t, r.shape)[:, None]
                                 for t in self.theta(U, k, upstream=G))
             # dF_k/dU_m, with dG_j/dU_m = 1 for j = MIRROR_X[m]
-            dense = ((eye[k] - eye[MIRROR_X[k]]) / h - theta * A[own[r], k]
+            dense = ((eye[k] - eye[MIRROR_X[k]]) / h - theta * pb.source_jacobian(Ur)[:, k]
                      - (1 - theta) * pb.source_jacobian(G)[:, k][:, MIRROR_X])
             if S is not None:
-                dr = pb.loss_rate_jacobian(G, k)[:, MIRROR_X]
+                dr = pb.loss_rate_gradient(k)[MIRROR_X]
                 dense += (pb.source(G)[:, k:k + 1] - S[own[r], k:k + 1]) * dtheta_dr * dr
             columns = self._image_columns[k]
             rows(r.size)[:, :columns.size] = dense[:, columns]
         return V
 
     def assemble_jacobian(self, U: np.ndarray, A: PETSc.Mat) -> None:
-        """Assemble the Jacobian at ghosted state ``U`` into ``A`` (pattern of create_matrix)."""
+        """Assemble the Jacobian at ghosted state ``U`` into ``A`` (made by :meth:`create_matrix`)."""
         V = self.jacobian_values(U)
         with self.log_events.jacobian_insert:
-            A.zeroEntries()
-            at = 0
-            for rows, cols in self._pattern():
-                n, w = cols.shape
-                if n:                       # (petsc4py divides by the row count)
-                    A.setValuesLocalRCV(rows[:, None], cols, V[at:at + n, None, :w])
-                at += n
-            A.assemble()
+            fill_from(A, V)
+
+
+#: the attribute of a :func:`matrix_on_arrays` matrix holding its ``(gather, values)`` pairs
+_ARRAYS = "fcm_csr_arrays"
+
+
+def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]]], width: int,
+                     row_range: tuple[int, int], col_range: tuple[int, int],
+                     comm: PETSc.Comm) -> PETSc.Mat:
+    """An AIJ matrix with exactly the nonzeros ``(rows[i], cols[i, :])`` of each block
+    ``(rows, cols)`` that ``blocks()`` yields (global indices, each of this rank's rows in one
+    block, cols < 0 ignored), built on value arrays of its own that :func:`fill_from` writes.
+    ``blocks`` is called twice (to count, then to fill), so that one block at a time exists.
+
+    The blocks are the rows of a value array ``V`` of ``width`` columns, in order (a block
+    of ``w`` columns in ``V``'s first ``w``).  The matrix is MatCreateMPIAIJWithSplitArrays
+    (MatCreateSeqAIJWithArrays on one rank) on compressed rows made here; each of its
+    nonzeros keeps the position of its entry in ``V`` (one PETSc integer per nonzero), so an
+    assembly is a gather, not an insertion.
+    """
+    n_rows = row_range[1] - row_range[0]
+    c0, c1 = col_range
+    counts = np.zeros((2, n_rows), dtype=np.int64)           # per row: diagonal, off-diagonal
+    for rows, cols in blocks():
+        rows = rows - row_range[0]
+        valid = cols >= 0
+        here = valid & (cols >= c0) & (cols < c1)
+        counts[0, rows] = here.sum(axis=1)
+        counts[1, rows] = (valid & ~here).sum(axis=1)
+    starts = np.zeros((2, n_rows + 1), dtype=np.int64)
+    np.cumsum(counts, axis=1, out=starts[:, 1:])
+    it = PETSc.IntType
+    index_type = np.int32 if n_rows * width < 2**31 else np.int64     # positions in V
+    columns = [np.empty(starts[p, -1], dtype=it) for p in (0, 1)]
+    gather = [np.empty(starts[p, -1], dtype=index_type) for p in (0, 1)]
+    del counts
+    at = 0
+    for rows, cols in blocks():
+        for part in range(0, rows.size, _CHUNK_ROWS):     # (bounded temporaries)
+            _place(rows[part:part + _CHUNK_ROWS] - row_range[0], cols[part:part + _CHUNK_ROWS],
+                   at + part, width, col_range, starts, columns, gather)
+        at += rows.size
+    values = [np.zeros(c.size) for c in columns]
+    csr = [(starts[p].astype(it), columns[p], values[p]) for p in (0, 1)]
+    size = ((n_rows, None), (c1 - c0, None))
+    if comm.getSize() == 1:
+        A = PETSc.Mat().createAIJWithArrays(size, csr[0], comm=comm)
+        pairs = [(gather[0], values[0])]
+    else:
+        A = PETSc.Mat().createAIJWithArrays(size, tuple(csr), comm=comm)
+        pairs = list(zip(gather, values))
+    A.setAttr(_ARRAYS, (pairs, csr))          # PETSc holds pointers into all of them
+    A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+    return A
+
+
+#: rows of a block placed at a time by :func:`matrix_on_arrays`, entries gathered at a time
+#: by :func:`fill_from`
+_CHUNK_ROWS = 65536
+_CHUNK_ENTRIES = 1 << 20
+
+
+def _place(rows: np.ndarray, cols: np.ndarray, at: int, width: int,
+           col_range: tuple[int, int], starts: np.ndarray, columns: list[np.ndarray],
+           gather: list[np.ndarray]) -> None:
+    """Put the nonzeros of local ``rows`` (global ``cols``, rows ``at, at + 1, ...`` of the
+    value array) in their compressed-row slots: diagonal block (part 0, local columns) or
+    off-diagonal block (part 1, global columns), each row's columns ascending."""
+    c0, c1 = col_range
+    n, w = cols.shape
+    order = np.argsort(cols, axis=1, kind="stable")
+    cols = np.take_along_axis(cols, order, axis=1)
+    if np.any((cols[:, 1:] == cols[:, :-1]) & (cols[:, 1:] >= 0)):
+        raise ValueError("a block names one column twice in a row")
+    source = (at + np.arange(n, dtype=np.int64))[:, None] * width + order
+    here = (cols >= c0) & (cols < c1)                   # (c0 >= 0: valid as well)
+    simple = here.all(axis=1)                           # most rows: every entry local
+    slot = starts[0, rows[simple]][:, None] + np.arange(w)
+    columns[0][slot] = cols[simple] - c0
+    gather[0][slot] = source[simple]
+    rows, cols, source, here = rows[~simple], cols[~simple], source[~simple], here[~simple]
+    for part, mask, shift in ((0, here, c0), (1, (cols >= 0) & ~here, 0)):
+        slot = starts[part, rows][:, None] + np.cumsum(mask, axis=1) - 1
+        columns[part][slot[mask]] = cols[mask] - shift
+        gather[part][slot[mask]] = source[mask]
+
+
+def fill_from(A: PETSc.Mat, V: np.ndarray) -> None:
+    """Write the entries ``V`` into ``A`` (a :func:`matrix_on_arrays` matrix) and assemble it
+    (which tells PETSc the values changed)."""
+    flat = V.reshape(-1)
+    for gather, values in A.getAttr(_ARRAYS)[0]:
+        # in chunks: np.take converts its indices to intp and (mode "raise") buffers ``out``,
+        # whole-array temporaries of 12 bytes per nonzero; the indices are in range
+        for at in range(0, gather.size, _CHUNK_ENTRIES):
+            np.take(flat, gather[at:at + _CHUNK_ENTRIES], out=values[at:at + _CHUNK_ENTRIES],
+                    mode="clip")
+    A.assemble()
 
 
 def preallocated_aij(blocks: Iterable[tuple[np.ndarray, np.ndarray]],

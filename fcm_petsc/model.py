@@ -59,6 +59,29 @@ def source_jacobian(P: np.ndarray, merge_weight: float, merging: bool) -> np.nda
     return A
 
 
+#: offsets ``m - k`` (mod 6) at which ``dS_k/dP_m`` can be non-zero, in the order of
+#: :func:`source_bands`: splitting couples neighbours, merging the next-but-one as well
+COUPLED_OFFSETS = {False: (0, 1, -1), True: (0, 1, -1, 2, -2)}
+
+
+def source_bands(P: np.ndarray, k: int, merge_weight: float, merging: bool) -> np.ndarray:
+    """The non-zero entries of row ``k`` of :func:`source_jacobian` by offset: ``B[..., j] =
+    dS_k / dP_{k + o_j}`` with ``o = COUPLED_OFFSETS[merging]``; shape ``P.shape[:-1] +
+    (len(o),)``.  Whole-array arithmetic on columns of ``P`` (the assembly's form).
+    """
+    P = np.asarray(P, dtype=float)
+    B = np.empty(P.shape[:-1] + (len(COUPLED_OFFSETS[merging]),))
+    B[..., 0], B[..., 1], B[..., 2] = -1.0, 1.0, 1.0
+    if merging:
+        phi = merge_weight
+        B[..., 0] -= phi * (P[..., (k + 2) % NDIR] + P[..., (k - 2) % NDIR])
+        B[..., 1] += phi * P[..., (k - 1) % NDIR]
+        B[..., 2] += phi * P[..., (k + 1) % NDIR]
+        np.multiply(-phi, P[..., k], out=B[..., 3])
+        B[..., 4] = B[..., 3]
+    return B
+
+
 def stress(P: np.ndarray) -> dict[str, np.ndarray]:
     """Stress components ``{"xx", "xz", "zz"}`` of densities ``P`` (last axis 6)."""
     nx, nz = DIRECTIONS[:, 0], DIRECTIONS[:, 1]

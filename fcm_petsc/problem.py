@@ -114,16 +114,25 @@ class Problem:
                    if self.merging else 0.0)
         return np.broadcast_to(r, U.shape[:1])
 
-    def loss_rate_jacobian(self, U: np.ndarray, k: int) -> np.ndarray:
-        """``∂r_k/∂U_m`` at states ``U``, shape ``(len(U), 6)``."""
-        d = np.zeros((U.shape[0], model.NDIR))
+    def loss_rate_gradient(self, k: int) -> np.ndarray:
+        """``∂r_k/∂U_m`` for m = 0..5: the loss rate is affine in the state, so this is one
+        vector for every node."""
+        d = np.zeros(model.NDIR)
         if self.merging and not self.linearized:
-            d[:, [(k + 2) % 6, (k - 2) % 6]] = self.merge_weight
+            d[[(k + 2) % 6, (k - 2) % 6]] = self.merge_weight
         return d
+
+    def source_bands(self, U: np.ndarray, k: int) -> np.ndarray:
+        """``dS_k/dP_{k+o}`` for the offsets ``o`` of :meth:`coupled_offsets`, shape
+        ``U.shape[:-1] + (len(o),)`` (:func:`fcm_petsc.model.source_bands`)."""
+        if self.linearized:
+            bands = model.source_bands(self.background, k, self.merge_weight, self.merging)
+            return np.broadcast_to(bands, U.shape[:-1] + bands.shape)
+        return model.source_bands(U, k, self.merge_weight, self.merging)
 
     def coupled_offsets(self) -> tuple[int, ...]:
         """Offsets ``m - k`` (mod 6) for which ``dS_k/dP_m`` can be non-zero."""
-        return (0, 1, -1, 2, -2) if self.merging else (0, 1, -1)
+        return model.COUPLED_OFFSETS[self.merging]
 
     @property
     def _A_background(self) -> np.ndarray:

@@ -1,5 +1,5 @@
 """Residual and Jacobian of the lattice scheme: the Jacobian against finite differences,
-exact preallocation, and the residual of a uniform state."""
+its exact pattern, and the residual of a uniform state."""
 from types import SimpleNamespace
 
 import numpy as np
@@ -7,7 +7,7 @@ import pytest
 from petsc4py import PETSc
 
 from conftest import assert_jacobian_matches_finite_differences
-from fcm_petsc.assembly import Discretisation
+from fcm_petsc.assembly import Discretisation, matrix_on_arrays
 from fcm_petsc.lattice import Lattice
 from fcm_petsc.problem import Problem
 
@@ -36,7 +36,7 @@ def test_jacobian_matches_finite_differences(case):
 @pytest.mark.parametrize("merging, scheme, per_row", [(True, "second-order", 10),
                                                       (False, "second-order", 6),
                                                       (True, "first-order", 6)])
-def test_jacobian_is_preallocated_exactly(merging, scheme, per_row):
+def test_jacobian_holds_exactly_its_pattern(merging, scheme, per_row):
     d = discretisation("traction", False, merging, False, scheme, nz=9, nx=12)
     A = d.create_matrix()
     L = d.lattice
@@ -44,7 +44,8 @@ def test_jacobian_is_preallocated_exactly(merging, scheme, per_row):
     X.set(1.0)
     d.assemble_jacobian(L.to_local(X, L.da.createLocalVec()).copy(), A)
     info = A.getInfo()
-    assert info["nz_allocated"] == info["nz_used"]
+    # the matrix holds exactly the pattern's entries (its value arrays are made to measure)
+    assert info["nz_used"] == sum(cols.size for _, cols in d._pattern())
     # interior rows couple to the scheme's offsets at the node and at one upstream node
     assert info["nz_used"] <= per_row * A.getSize()[0]
     assert info["nz_used"] < 0.2 * (6 * 9) * A.getSize()[0]   # DMDA box pattern: 54 per row
@@ -60,3 +61,11 @@ def test_background_without_loads_is_an_exact_discrete_solution():
         # S(background) = 0 and the surface data are the background's: round-off of terms
         # ~ 3/h = 6 (measured 2.7e-15)
         assert np.max(np.abs(F)) < 1e-13
+
+
+def test_matrix_on_arrays_refuses_a_column_named_twice():
+    """Two entries of one row in one place would need an addition a gather cannot do."""
+    rows = np.array([0], dtype=PETSc.IntType)
+    cols = np.array([[0, 0]], dtype=PETSc.IntType)
+    with pytest.raises(ValueError, match="one column twice"):
+        matrix_on_arrays(lambda: [(rows, cols)], 2, (0, 1), (0, 1), PETSc.COMM_SELF)

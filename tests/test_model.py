@@ -58,3 +58,19 @@ def test_directions_point_down_for_chains_4_and_5():
     assert np.allclose(np.linalg.norm(n, axis=1), 1.0, rtol=0, atol=1e-15)   # cos, sin of 60°
     assert n[4, 1] > 0 and n[5, 1] > 0 and n[1, 1] < 0 and n[2, 1] < 0
     assert n[0, 0] == 1.0 and n[3, 0] == -1.0
+
+
+@pytest.mark.parametrize("merging", [False, True])
+def test_source_bands_are_the_jacobians_entries(merging):
+    """source_bands holds dS_k/dP_{k+o} for the coupled offsets, and the full Jacobian has no
+    other non-zero entry."""
+    P = np.random.default_rng(3).uniform(0.2, 2.0, size=(5, 6))
+    A = model.source_jacobian(P, 0.7, merging)
+    offsets = model.COUPLED_OFFSETS[merging]
+    rest = A.copy()
+    for k in range(6):
+        B = model.source_bands(P, k, 0.7, merging)
+        for j, o in enumerate(offsets):
+            assert np.array_equal(B[:, j], A[:, k, (k + o) % 6])    # the same arithmetic
+            rest[:, k, (k + o) % 6] = 0.0
+    assert not rest.any()

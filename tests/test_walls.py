@@ -182,7 +182,8 @@ def test_walled_jacobian_matches_finite_differences(side_walls, bottom_wall, nz,
     X.set(1.0)
     d.assemble_jacobian(L.to_local(X, L.da.createLocalVec()).copy(), A)
     info = A.getInfo()
-    assert info["nz_allocated"] == info["nz_used"]          # exact preallocation
+    # the matrix holds exactly the pattern's entries (its value arrays are made to measure)
+    assert info["nz_used"] == sum(cols.size for _, cols in d._pattern())
 
 
 # -- multigrid ---------------------------------------------------------------------------------

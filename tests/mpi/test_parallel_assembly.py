@@ -76,6 +76,54 @@ def test_jacobian_matches_finite_differences_and_one_rank(split, case):
     assert_on_every_rank(f_error == 0.0, f"residual differs from one rank's by {f_error:.2e}")
     jd_error = np.max(np.abs(Jd - Jd_serial)) / max(1.0, np.max(np.abs(Jd_serial)))
     assert_on_every_rank(jd_error < 1e-14, f"J dX differs from one rank's by {jd_error:.2e}")
-    # the parallel matrix is preallocated exactly, with the one-rank pattern
-    info, info_serial = A.getInfo(), As.getInfo()
-    assert info["nz_allocated"] == info["nz_used"] == info_serial["nz_used"], (info, info_serial)
+    # the parallel matrix holds exactly this rank's pattern entries, the one-rank pattern in all
+    local = A.getInfo(PETSc.Mat.InfoType.LOCAL)["nz_used"]
+    assert_on_every_rank(local == sum(cols.size for _, cols in d._pattern()),
+                         f"{local} entries stored for this rank's pattern")
+    assert A.getInfo()["nz_used"] == As.getInfo()["nz_used"]
+
+
+def test_reassembly_reaches_the_preconditioner(split):
+    """The matrix holds its values in arrays that ``assemble_jacobian`` overwrites: a second
+    assembly at another state must equal a fresh matrix there, and a block-Jacobi LU set up
+    at the first state must be refactored (PETSc sees the values change)."""
+    L = split_lattice(split, SHAPES, spacing=0.5, periodic=False)
+    d = discretisation(L, "traction", "positive")
+    Xl = L.da.createLocalVec()
+    U1, U2 = (L.to_local(global_vec(L, random_field(L, seed=s, low=0.5, high=4.0)), Xl).copy()
+              for s in (3, 4))
+    A, fresh = d.create_matrix(), d.create_matrix()
+    d.assemble_jacobian(U1, A)
+    ksp = PETSc.KSP().create(comm=A.getComm())
+    ksp.setOperators(A)
+    ksp.setOptionsPrefix("reassembly_")
+    opts = PETSc.Options()
+    settings = {"reassembly_ksp_type": "preonly", "reassembly_pc_type": "bjacobi",
+                "reassembly_sub_ksp_type": "preonly", "reassembly_sub_pc_type": "lu"}
+    for key, value in settings.items():
+        opts[key] = value
+    ksp.setFromOptions()
+    b = global_vec(L, random_field(L, seed=5))
+    x = b.duplicate()
+    ksp.solve(b, x)                                  # factorised at U1
+    for key in settings:
+        opts.delValue(key)
+    d.assemble_jacobian(U2, A)
+    d.assemble_jacobian(U2, fresh)
+    Av, Fv = A.createVecLeft(), fresh.createVecLeft()
+    A.mult(b, Av)
+    fresh.mult(b, Fv)
+    same = np.array_equal(L.owned_array(Av), L.owned_array(Fv))
+    assert_on_every_rank(same, "the reassembled matrix differs from a fresh one")
+    ksp.solve(b, x)
+    # block Jacobi with exact blocks: D x = b on this rank's block, D the diagonal block at
+    # U2.  The LU solve leaves round-off times the block's condition (measured 5e-10 and
+    # 9e-13 on the two row-split ranks); a factorisation kept from U1 leaves 70-76
+    # (measured by skipping the assembly's state change): 1e-6 lies between
+    D = fresh.getDiagonalBlock()
+    xl, r = PETSc.Vec().createWithArray(x.getArray(readonly=True), comm=PETSc.COMM_SELF), \
+        D.createVecLeft()
+    D.mult(xl, r)
+    error = np.max(np.abs(r.getArray() - b.getArray(readonly=True))) / \
+        max(1.0, np.max(np.abs(b.getArray(readonly=True))))
+    assert_on_every_rank(error < 1e-6, f"block-Jacobi residual {error:.2e} after reassembly")

@@ -44,6 +44,11 @@ COMMON_DEFAULTS = {
     "mg_levels_ksp_gmres_restart": "3",
     "mg_levels_pc_type": "bjacobi",
     "mg_levels_sub_pc_type": "ilu",
+    # the coarsest level's LU by MUMPS (one rank; on several each rank's redundant copy):
+    # PETSc's own LU of the 1,000-2,000-node Galerkin level (33 nonzeros a row, fill 10) was
+    # 80 % of a 26 k-unknown solve
+    "mg_coarse_pc_factor_mat_solver_type": "mumps",
+    "mg_coarse_redundant_pc_factor_mat_solver_type": "mumps",
 }
 #: Nonlinear ones use Newton with an l2 line search (bt needs ~50 % more steps on the
 #: normal-load scenes) and Eisenstat-Walker inexact linear solves, each at least to a relative

@@ -118,6 +118,12 @@ class Discretisation:
         #: chain offsets m - k of the couplings at a node and at its upstream node
         self._offsets = problem.coupled_offsets()
         self._up_offsets = (0,) if scheme == "first-order" else self._offsets
+        #: per chain k: the chains coupled at the node and at the upstream node; the width of
+        #: jacobian_values' array (both, side by side)
+        self._chains = {k: tuple(np.array([(k + o) % NDIR for o in offsets], dtype=PETSc.IntType)
+                                 for offsets in (self._offsets, self._up_offsets))
+                        for k in range(NDIR)}
+        self._width = len(self._offsets) + len(self._up_offsets)
         #: image rows couple S_k at the node and, through G = U[MIRROR_X], the mirrored
         #: upstream offsets
         self._image_columns = {
@@ -189,8 +195,7 @@ class Discretisation:
         own = L.owned
         for k in range(NDIR):
             r = self.interior_rows[k]
-            m = np.array([(k + o) % NDIR for o in self._offsets], dtype=PETSc.IntType)
-            m_up = np.array([(k + o) % NDIR for o in self._up_offsets], dtype=PETSc.IntType)
+            m, m_up = self._chains[k]
             yield _dof(own[r], k), np.hstack([_dof(own[r][:, None], m),
                                               _dof(L.upstream[k][r][:, None], m_up)])
             r = self.inflow_rows[k]
@@ -210,9 +215,8 @@ class Discretisation:
         """An AIJ matrix on exactly this Jacobian's nonzeros, its values in arrays that
         :meth:`assemble_jacobian` fills by one gather from :meth:`jacobian_values`."""
         L = self.lattice
-        width = len(self._offsets) + len(self._up_offsets)
         return matrix_on_arrays(lambda: ((L.lgmap[r], L.lgmap[c]) for r, c in self._pattern()),
-                                width, L.dof_range, L.dof_range, L.da.getComm())
+                                self._width, L.dof_range, L.dof_range, L.da.getComm())
 
     @events.logged("jacobian_values")
     def jacobian_values(self, U: np.ndarray) -> np.ndarray:
@@ -226,7 +230,7 @@ class Discretisation:
         n_up = len(self._up_offsets)     # (a leading part of the offsets)
         S = pb.source(U) if self.scheme == "positive" else None
         own = L.owned
-        V = np.zeros((NDIR * L.n_owned, len(self._offsets) + len(self._up_offsets)))
+        V = np.zeros((NDIR * L.n_owned, self._width))
         at = 0
 
         def rows(n: int) -> np.ndarray:
@@ -238,8 +242,7 @@ class Discretisation:
         for k in range(NDIR):
             r = self.interior_rows[k]
             up = L.upstream[k][r]
-            m = np.array([(k + o) % NDIR for o in self._offsets])
-            m_up = np.array([(k + o) % NDIR for o in self._up_offsets])
+            m, m_up = self._chains[k]
             theta, dtheta_dr = (np.broadcast_to(t, own.shape)[r] for t in self.theta(U, k))
             v = rows(r.size)
             v_here, v_up = v[:, :m.size], v[:, m.size:]
@@ -303,14 +306,8 @@ def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]
     """
     n_rows = row_range[1] - row_range[0]
     c0, c1 = col_range
-    counts = np.zeros((2, n_rows), dtype=np.int64)           # per row: diagonal, off-diagonal
-    for rows, cols in blocks():
-        rows = rows - row_range[0]
-        valid = cols >= 0
-        here = valid & (cols >= c0) & (cols < c1)
-        counts[0, rows] = here.sum(axis=1)
-        counts[1, rows] = (valid & ~here).sum(axis=1)
     starts = np.zeros((2, n_rows + 1), dtype=np.int64)
+    counts = _row_counts(blocks(), row_range, col_range)
     np.cumsum(counts, axis=1, out=starts[:, 1:])
     it = PETSc.IntType
     index_type = np.int32 if n_rows * width < 2**31 else np.int64     # positions in V
@@ -391,16 +388,24 @@ def preallocated_aij(blocks: Iterable[tuple[np.ndarray, np.ndarray]],
     ``col_range`` the rank's ownership ranges of rows and of columns.
     """
     n_rows, n_cols = row_range[1] - row_range[0], col_range[1] - col_range[0]
-    d_nnz, o_nnz = np.zeros(n_rows), np.zeros(n_rows)
-    for rows, cols in blocks:
-        valid = cols >= 0
-        local = (cols >= col_range[0]) & (cols < col_range[1])
-        r = rows - row_range[0]
-        d_nnz += np.bincount(r, weights=(valid & local).sum(axis=1), minlength=n_rows)
-        o_nnz += np.bincount(r, weights=(valid & ~local).sum(axis=1), minlength=n_rows)
-    return PETSc.Mat().createAIJ(size=((n_rows, None), (n_cols, None)),
-                                 nnz=(d_nnz.astype(PETSc.IntType), o_nnz.astype(PETSc.IntType)),
+    d_nnz, o_nnz = _row_counts(blocks, row_range, col_range).astype(PETSc.IntType)
+    return PETSc.Mat().createAIJ(size=((n_rows, None), (n_cols, None)), nnz=(d_nnz, o_nnz),
                                  comm=comm)
+
+
+def _row_counts(blocks: Iterable[tuple[np.ndarray, np.ndarray]], row_range: tuple[int, int],
+                col_range: tuple[int, int]) -> np.ndarray:
+    """Nonzeros per local row of blocks ``(rows, cols)`` (global indices, each row in one
+    block, cols < 0 ignored): shape ``(2, n_rows)``, in the diagonal block (columns in
+    ``col_range``) and in the off-diagonal one."""
+    counts = np.zeros((2, row_range[1] - row_range[0]), dtype=np.int64)
+    for rows, cols in blocks:
+        rows = rows - row_range[0]
+        valid = cols >= 0
+        here = valid & (cols >= col_range[0]) & (cols < col_range[1])
+        counts[0, rows] = here.sum(axis=1)
+        counts[1, rows] = (valid & ~here).sum(axis=1)
+    return counts
 
 
 def _indices(mask: np.ndarray) -> np.ndarray:

@@ -41,27 +41,21 @@ def source(P: np.ndarray, merge_weight: float, merging: bool) -> np.ndarray:
     return S
 
 
-def source_jacobian(P: np.ndarray, merge_weight: float, merging: bool) -> np.ndarray:
-    """``A[..., k, m] = dS_k / dP_m`` at ``P``; shape ``P.shape + (6,)``."""
-    P = np.asarray(P, dtype=float)
-    A = np.zeros(P.shape + (NDIR,))
-    k = np.arange(NDIR)
-    A[..., k, k] = -1.0
-    A[..., k, (k + 1) % NDIR] = 1.0
-    A[..., k, (k - 1) % NDIR] = 1.0
-    if merging:
-        phi = merge_weight
-        A[..., k, k] -= phi * (_shift(P, 2) + _shift(P, -2))
-        A[..., k, (k + 1) % NDIR] += phi * _shift(P, -1)
-        A[..., k, (k - 1) % NDIR] += phi * _shift(P, 1)
-        A[..., k, (k + 2) % NDIR] -= phi * P
-        A[..., k, (k - 2) % NDIR] -= phi * P
-    return A
-
-
 #: offsets ``m - k`` (mod 6) at which ``dS_k/dP_m`` can be non-zero, in the order of
 #: :func:`source_bands`: splitting couples neighbours, merging the next-but-one as well
 COUPLED_OFFSETS = {False: (0, 1, -1), True: (0, 1, -1, 2, -2)}
+
+
+def source_jacobian(P: np.ndarray, merge_weight: float, merging: bool) -> np.ndarray:
+    """``A[..., k, m] = dS_k / dP_m`` at ``P``; shape ``P.shape + (6,)`` (the bands of
+    :func:`source_bands` in their places)."""
+    P = np.asarray(P, dtype=float)
+    A = np.zeros(P.shape + (NDIR,))
+    for k in range(NDIR):
+        B = source_bands(P, k, merge_weight, merging)
+        for j, o in enumerate(COUPLED_OFFSETS[merging]):
+            A[..., k, (k + o) % NDIR] = B[..., j]
+    return A
 
 
 def source_bands(P: np.ndarray, k: int, merge_weight: float, merging: bool) -> np.ndarray:

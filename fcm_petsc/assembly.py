@@ -47,10 +47,11 @@ The scheme (scene key ``[numerics] scheme``) fixes θ along each characteristic:
 Every row is scaled by ``1/h`` so the
 operator's rows have one scale on every level of a multigrid hierarchy.  The Jacobian holds
 exactly the sparsity of the scene's effects, in compressed rows built once per lattice
-(:func:`matrix_on_arrays`); an assembly is a gather of the numpy entries into them.
+(:func:`matrix_on_arrays`); an assembly scatters the numpy entries into them, block by block.
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import replace
 from typing import Callable, Iterable, Iterator
 
@@ -213,56 +214,62 @@ class Discretisation:
 
     def create_matrix(self) -> PETSc.Mat:
         """An AIJ matrix on exactly this Jacobian's nonzeros, its values in arrays that
-        :meth:`assemble_jacobian` fills by one gather from :meth:`jacobian_values`."""
+        :meth:`assemble_jacobian` fills from :meth:`jacobian_values` by a scatter."""
         L = self.lattice
         return matrix_on_arrays(lambda: ((L.lgmap[r], L.lgmap[c]) for r, c in self._pattern()),
                                 self._width, L.dof_range, L.dof_range, L.da.getComm())
 
     @events.logged("jacobian_values")
-    def jacobian_values(self, U: np.ndarray) -> np.ndarray:
-        """The entries of :meth:`_pattern` for state ``U``, one row of ``(6 n_owned, w)`` per
-        pattern row (a block of width ``b`` in the first ``b`` columns).
+    def jacobian_values(self, U: np.ndarray, write: Callable[[int, np.ndarray], None]) -> None:
+        """The entries of :meth:`_pattern` for state ``U``, handed block by block to
+        ``write(at, V)``: ``V`` of shape ``(n, w)`` holds pattern rows ``at`` to ``at + n - 1``
+        (a block of ``b`` columns in the first ``b`` of the ``w``).
 
-        Written block by block into one array: the entries exist once, beside one block's
-        temporaries.
+        One block exists at a time: the whole array (80 bytes per unknown) would sit at the
+        memory peak of a Newton step.
         """
         L, h, pb = self.lattice, self.lattice.h, self.problem
         n_up = len(self._up_offsets)     # (a leading part of the offsets)
         S = pb.source(U) if self.scheme == "positive" else None
         own = L.owned
-        V = np.zeros((NDIR * L.n_owned, self._width))
         at = 0
 
-        def rows(n: int) -> np.ndarray:
-            """The next ``n`` rows of ``V`` (a view)."""
+        @contextmanager
+        def rows(n: int) -> Iterator[np.ndarray]:
+            """The next ``n`` rows' block, written once filled."""
             nonlocal at
+            v = np.zeros((n, self._width))
+            yield v
+            write(at, v)
             at += n
-            return V[at - n:at]
 
         for k in range(NDIR):
             r = self.interior_rows[k]
             up = L.upstream[k][r]
             m, m_up = self._chains[k]
             theta, dtheta_dr = (np.broadcast_to(t, own.shape)[r] for t in self.theta(U, k))
-            v = rows(r.size)
-            v_here, v_up = v[:, :m.size], v[:, m.size:]
-            B = pb.source_bands(U, k)     # dS_k/dP_{k+o}, in the order of self._offsets
-            np.multiply(-theta[:, None], np.take(B, own[r], axis=0), out=v_here)
-            v_here += (m == k) / h
-            np.multiply(-(1 - theta)[:, None], np.take(B[:, :n_up], up, axis=0), out=v_up)
-            v_up -= (m_up == k) / h
-            dr = pb.loss_rate_gradient(k)[m_up]
-            if S is not None and dr.any():
-                # θ depends on the upstream loss rate: ∂F/∂U_m(u) += (S(u) - S(r)) ∂θ/∂r ∂r/∂U_m
-                v_up += ((S[up, k] - S[own[r], k]) * dtheta_dr)[:, None] * dr
-            rows(self.inflow_rows[k].size)[:, 0] = 1.0 / h
+            with rows(r.size) as v:
+                v_here, v_up = v[:, :m.size], v[:, m.size:]
+                B = pb.source_bands(U, k)     # dS_k/dP_{k+o}, in the order of self._offsets
+                np.multiply(-theta[:, None], np.take(B, own[r], axis=0), out=v_here)
+                v_here += (m == k) / h
+                np.multiply(-(1 - theta)[:, None], np.take(B[:, :n_up], up, axis=0), out=v_up)
+                v_up -= (m_up == k) / h
+                dr = pb.loss_rate_gradient(k)[m_up]
+                if S is not None and dr.any():
+                    # θ depends on the upstream loss rate:
+                    # ∂F/∂U_m(u) += (S(u) - S(r)) ∂θ/∂r ∂r/∂U_m
+                    v_up += ((S[up, k] - S[own[r], k]) * dtheta_dr)[:, None] * dr
+            with rows(self.inflow_rows[k].size) as v:
+                v[:, 0] = 1.0 / h
         for k in SURFACE_CHAINS:
-            v = rows(self.surface_rows[k].size)
-            v[:, 0] = 1.0 / h
-            if pb.surface_coupling:
-                v[:, 1] = pb.surface_coupling / h
+            with rows(self.surface_rows[k].size) as v:
+                v[:, 0] = 1.0 / h
+                if pb.surface_coupling:
+                    v[:, 1] = pb.surface_coupling / h
         for k, m, r in self.mirror_rows:
-            rows(r.size)[:, :2] = [1.0 / h, -1.0 / h]
+            with rows(r.size) as v:
+                v[:, :2] = [1.0 / h, -1.0 / h]
         eye = np.eye(NDIR)
         for k, r in self.image_rows.items():
             Ur = U[own[r]]
@@ -276,17 +283,17 @@ class Discretisation:
                 dr = pb.loss_rate_gradient(k)[MIRROR_X]
                 dense += (pb.source(G)[:, k:k + 1] - S[own[r], k:k + 1]) * dtheta_dr * dr
             columns = self._image_columns[k]
-            rows(r.size)[:, :columns.size] = dense[:, columns]
-        return V
+            with rows(r.size) as v:
+                v[:, :columns.size] = dense[:, columns]
 
     def assemble_jacobian(self, U: np.ndarray, A: PETSc.Mat) -> None:
         """Assemble the Jacobian at ghosted state ``U`` into ``A`` (made by :meth:`create_matrix`)."""
-        V = self.jacobian_values(U)
+        self.jacobian_values(U, value_writer(A))
         with self.log_events.jacobian_insert:
-            fill_from(A, V)
+            A.assemble()          # (bumps the matrix's state: preconditioners refactor)
 
 
-#: the attribute of a :func:`matrix_on_arrays` matrix holding its ``(gather, values)`` pairs
+#: the attribute of a :func:`matrix_on_arrays` matrix holding its arrays
 _ARRAYS = "fcm_csr_arrays"
 
 
@@ -295,57 +302,59 @@ def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]
                      comm: PETSc.Comm) -> PETSc.Mat:
     """An AIJ matrix with exactly the nonzeros ``(rows[i], cols[i, :])`` of each block
     ``(rows, cols)`` that ``blocks()`` yields (global indices, each of this rank's rows in one
-    block, cols < 0 ignored), built on value arrays of its own that :func:`fill_from` writes.
-    ``blocks`` is called twice (to count, then to fill), so that one block at a time exists.
+    block, cols < 0 ignored), built on value arrays of its own that :func:`value_writer`
+    writes.  ``blocks`` is called twice (to count, then to fill), so that one block at a
+    time exists.
 
     The blocks are the rows of a value array ``V`` of ``width`` columns, in order (a block
     of ``w`` columns in ``V``'s first ``w``).  The matrix is MatCreateMPIAIJWithSplitArrays
-    (MatCreateSeqAIJWithArrays on one rank) on compressed rows made here; each of its
-    nonzeros keeps the position of its entry in ``V`` (one PETSc integer per nonzero), so an
-    assembly is a gather, not an insertion.
+    (MatCreateSeqAIJWithArrays on one rank) on compressed rows made here, its diagonal and
+    off-diagonal values side by side in one buffer; each entry of ``V`` keeps the position
+    of its nonzero in that buffer (one PETSc integer per entry; unused entries point past
+    the nonzeros), so an assembly is a scatter, not an insertion, and ``V`` can be written
+    a block at a time.
     """
     n_rows = row_range[1] - row_range[0]
     c0, c1 = col_range
     starts = np.zeros((2, n_rows + 1), dtype=np.int64)
     counts = _row_counts(blocks(), row_range, col_range)
     np.cumsum(counts, axis=1, out=starts[:, 1:])
-    it = PETSc.IntType
-    index_type = np.int32 if n_rows * width < 2**31 else np.int64     # positions in V
-    columns = [np.empty(starts[p, -1], dtype=it) for p in (0, 1)]
-    gather = [np.empty(starts[p, -1], dtype=index_type) for p in (0, 1)]
     del counts
+    it = PETSc.IntType
+    n_diag, n_off = starts[:, -1]
+    index_type = np.int32 if n_diag + n_off < 2**31 else np.int64     # positions in buffer
+    columns = [np.empty(n, dtype=it) for n in (n_diag, n_off)]
+    scatter = np.full(n_rows * width, n_diag + n_off, dtype=index_type)   # unused: the end
     at = 0
     for rows, cols in blocks():
         for part in range(0, rows.size, _CHUNK_ROWS):     # (bounded temporaries)
             _place(rows[part:part + _CHUNK_ROWS] - row_range[0], cols[part:part + _CHUNK_ROWS],
-                   at + part, width, col_range, starts, columns, gather)
+                   at + part, width, col_range, starts, columns, scatter)
         at += rows.size
-    values = [np.zeros(c.size) for c in columns]
+    buffer = np.zeros(n_diag + n_off + 1)
+    values = (buffer[:n_diag], buffer[n_diag:n_diag + n_off])
     csr = [(starts[p].astype(it), columns[p], values[p]) for p in (0, 1)]
     size = ((n_rows, None), (c1 - c0, None))
-    if comm.getSize() == 1:
-        A = PETSc.Mat().createAIJWithArrays(size, csr[0], comm=comm)
-        pairs = [(gather[0], values[0])]
-    else:
-        A = PETSc.Mat().createAIJWithArrays(size, tuple(csr), comm=comm)
-        pairs = list(zip(gather, values))
-    A.setAttr(_ARRAYS, (pairs, csr))          # PETSc holds pointers into all of them
+    A = PETSc.Mat().createAIJWithArrays(size, csr[0] if comm.getSize() == 1 else tuple(csr),
+                                        comm=comm)
+    A.setAttr(_ARRAYS, (scatter, buffer, width, csr))    # PETSc holds pointers into them
     A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
     return A
 
 
-#: rows of a block placed at a time by :func:`matrix_on_arrays`, entries gathered at a time
-#: by :func:`fill_from`
+#: rows of a block placed at a time by :func:`matrix_on_arrays`, entries scattered at a time
+#: by :func:`value_writer`
 _CHUNK_ROWS = 65536
 _CHUNK_ENTRIES = 1 << 20
 
 
 def _place(rows: np.ndarray, cols: np.ndarray, at: int, width: int,
            col_range: tuple[int, int], starts: np.ndarray, columns: list[np.ndarray],
-           gather: list[np.ndarray]) -> None:
+           scatter: np.ndarray) -> None:
     """Put the nonzeros of local ``rows`` (global ``cols``, rows ``at, at + 1, ...`` of the
     value array) in their compressed-row slots: diagonal block (part 0, local columns) or
-    off-diagonal block (part 1, global columns), each row's columns ascending."""
+    off-diagonal block (part 1, global columns, after the diagonal ones in the value buffer),
+    each row's columns ascending."""
     c0, c1 = col_range
     n, w = cols.shape
     order = np.argsort(cols, axis=1, kind="stable")
@@ -357,25 +366,27 @@ def _place(rows: np.ndarray, cols: np.ndarray, at: int, width: int,
     simple = here.all(axis=1)                           # most rows: every entry local
     slot = starts[0, rows[simple]][:, None] + np.arange(w)
     columns[0][slot] = cols[simple] - c0
-    gather[0][slot] = source[simple]
+    scatter[source[simple]] = slot
     rows, cols, source, here = rows[~simple], cols[~simple], source[~simple], here[~simple]
     for part, mask, shift in ((0, here, c0), (1, (cols >= 0) & ~here, 0)):
         slot = starts[part, rows][:, None] + np.cumsum(mask, axis=1) - 1
         columns[part][slot[mask]] = cols[mask] - shift
-        gather[part][slot[mask]] = source[mask]
+        scatter[source[mask]] = slot[mask] + part * starts[0, -1]
 
 
-def fill_from(A: PETSc.Mat, V: np.ndarray) -> None:
-    """Write the entries ``V`` into ``A`` (a :func:`matrix_on_arrays` matrix) and assemble it
-    (which tells PETSc the values changed)."""
-    flat = V.reshape(-1)
-    for gather, values in A.getAttr(_ARRAYS)[0]:
-        # in chunks: np.take converts its indices to intp and (mode "raise") buffers ``out``,
-        # whole-array temporaries of 12 bytes per nonzero; the indices are in range
-        for at in range(0, gather.size, _CHUNK_ENTRIES):
-            np.take(flat, gather[at:at + _CHUNK_ENTRIES], out=values[at:at + _CHUNK_ENTRIES],
-                    mode="clip")
-    A.assemble()
+def value_writer(A: PETSc.Mat) -> Callable[[int, np.ndarray], None]:
+    """``write(at, V)``: put the entries ``V`` (rows ``at`` on of the value array) into the
+    values of ``A``, a :func:`matrix_on_arrays` matrix; ``A.assemble()`` after the last."""
+    scatter, buffer, width, _ = A.getAttr(_ARRAYS)
+
+    def write(at: int, V: np.ndarray) -> None:
+        flat = V.reshape(-1)
+        start = at * width
+        # in chunks: the scatter converts its indices to intp, 8 bytes per entry
+        for i in range(0, flat.size, _CHUNK_ENTRIES):
+            part = flat[i:i + _CHUNK_ENTRIES]
+            buffer[scatter[start + i:start + i + part.size]] = part
+    return write
 
 
 def preallocated_aij(blocks: Iterable[tuple[np.ndarray, np.ndarray]],

@@ -10,8 +10,9 @@ operator a Newton solve iterates with (prefix ``FCM``) and one for the rediscret
 levels of the lattice multigrid (prefix ``FCMMG``):
 
 * ``FCMResidual``: the residual (numpy, on the ghosted local array);
-* ``FCMJacValues``: the Jacobian's entries (numpy);
-* ``FCMJacInsert``: inserting them into the matrix and assembling it.
+* ``FCMJacValues``: the Jacobian's entries (numpy), scattered block by block into the
+  matrix's value arrays;
+* ``FCMJacInsert``: assembling the matrix.
 
 Events of the lattice multigrid (:class:`~fcm_petsc.multigrid.LatticeMultigrid`):
 

@@ -64,7 +64,7 @@ def test_background_without_loads_is_an_exact_discrete_solution():
 
 
 def test_matrix_on_arrays_refuses_a_column_named_twice():
-    """Two entries of one row in one place would need an addition a gather cannot do."""
+    """Two entries of one row in one place would need an addition a scatter cannot do."""
     rows = np.array([0], dtype=PETSc.IntType)
     cols = np.array([[0, 0]], dtype=PETSc.IntType)
     with pytest.raises(ValueError, match="one column twice"):

@@ -26,7 +26,11 @@ fine node is the midpoint of exactly one coarse-lattice edge.  Hence
   against 6 at depth 40, and 6 W-cycles); the extra visits are to levels of at most 1/16 of
   the fine one's nodes.  On a fine lattice of spacing 1 (a grid-sequencing solve of a deep,
   strongly nonlinear scene) the W-cycle made Newton worse (up to 144 iterations per step
-  against 36), hence the V-cycle there.
+  against 36), hence the V-cycle there;
+* smoothers: Richardson sweeps of block-Jacobi ILU(0) on the rediscretised levels
+  (``-mg_levels_*``), GMRES(3) with the same preconditioner on the Galerkin levels
+  (``-mg_galerkin_*``): with Richardson there too a seven-level hierarchy took 8 W-cycles
+  where two levels take 5 (25 V-cycles against 17), with GMRES 5.
 
 Coarse lattices cover the fine one (a coarse lattice may reach up to one coarse spacing
 past the fine domain's right side and bottom), and their ownership ranges are derived from
@@ -46,6 +50,7 @@ from . import events
 from .assembly import Discretisation, preallocated_aij
 from .lattice import Lattice
 from .model import NDIR
+from .options import GALERKIN_SMOOTHER_PREFIX
 
 
 def coarse_lattice(fine: Lattice, min_owned: int = 3) -> Lattice | None:
@@ -213,12 +218,17 @@ class LatticeMultigrid:
         return "\n".join(out)
 
     def configure(self, pc: PETSc.PC) -> None:
-        """Give the hierarchy's levels and transfers to a PC of type ``mg``."""
+        """Give the hierarchy's levels and transfers to a PC of type ``mg`` (before its
+        ``setFromOptions``).  The smoothers of Galerkin levels read their options with the
+        prefix ``mg_galerkin_`` (after the PC's own) instead of ``mg_levels_``."""
         pc.setMGLevels(self.nlevels)
         for l in range(1, self.nlevels):
             pc.setMGInterpolation(l, self.transfers[l])     # (PCMG transposes as needed)
             pc.setMGRestriction(l, self.transfers[l])
             pc.setMGCycleTypeOnLevel(l, self.cycles(l))
+            if not self.rediscretized[l]:
+                pc.getMGSmoother(l).setOptionsPrefix((pc.getOptionsPrefix() or "")
+                                                     + GALERKIN_SMOOTHER_PREFIX)
 
     @events.timed(events.MG_UPDATE)
     def update(self, X: PETSc.Vec, J: PETSc.Mat, pc: PETSc.PC) -> None:

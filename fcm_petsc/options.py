@@ -28,6 +28,10 @@ from .errors import OptionError
 if TYPE_CHECKING:
     from petsc4py import PETSc
 
+#: Prefix (after the PC's) of the multigrid smoothers on Galerkin levels (``mg_levels_``
+#: on the others, PCMG's own).
+GALERKIN_SMOOTHER_PREFIX = "mg_galerkin_"
+
 #: Defaults for every scene.  Linear ones (no merging, or linearised) replace the Newton
 #: iteration by one linear solve (``snes_type ksponly``) to a tight tolerance.
 COMMON_DEFAULTS = {
@@ -37,13 +41,21 @@ COMMON_DEFAULTS = {
     "ksp_max_it": "200",
     "ksp_gmres_restart": "50",
     "pc_type": "mg",
-    "mg_levels_ksp_type": "gmres",
+    # the smoother of rediscretised levels: 3 Richardson sweeps of block-Jacobi ILU(0)
+    # before and after the coarse correction.  GMRES(3) sweeps there (the first default)
+    # took the same Newton steps at 30-45 % more time per linear iteration (their
+    # orthogonalisation; 3 more vectors a level)
+    "mg_levels_ksp_type": "richardson",
     "mg_levels_ksp_max_it": "3",
-    # the smoother's Krylov space as large as its 3 iterations (PETSc's 30 cost one fine
-    # vector more per level; raise it with mg_levels_ksp_max_it)
-    "mg_levels_ksp_gmres_restart": "3",
     "mg_levels_pc_type": "bjacobi",
     "mg_levels_sub_pc_type": "ilu",
+    # ... and of Galerkin levels (coarse, so cheap): GMRES(3) sweeps, which keep a deep
+    # hierarchy's W-cycle as good as two levels
+    f"{GALERKIN_SMOOTHER_PREFIX}ksp_type": "gmres",
+    f"{GALERKIN_SMOOTHER_PREFIX}ksp_max_it": "3",
+    f"{GALERKIN_SMOOTHER_PREFIX}ksp_gmres_restart": "3",
+    f"{GALERKIN_SMOOTHER_PREFIX}pc_type": "bjacobi",
+    f"{GALERKIN_SMOOTHER_PREFIX}sub_pc_type": "ilu",
     # the coarsest level's LU by MUMPS (one rank; on several each rank's redundant copy):
     # PETSc's own LU of the 1,000-2,000-node Galerkin level (33 nonzeros a row, fill 10) was
     # 80 % of a 26 k-unknown solve
@@ -324,6 +336,10 @@ def markdown() -> str:
         "level is solved alike; a scene's `[solver]` table may set them too.",
         "",
         "## PETSc options set by default",
+        "",
+        "The multigrid's smoothers read `-mg_levels_` options on the rediscretised levels and",
+        f"`-{GALERKIN_SMOOTHER_PREFIX}` options on the Galerkin levels (their coarse operators are",
+        "R A P products, see docs/numerics.md); the coarsest level reads `-mg_coarse_`.",
         "",
         "Every scene:",
         "",

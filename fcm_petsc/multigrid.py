@@ -27,10 +27,12 @@ fine node is the midpoint of exactly one coarse-lattice edge.  Hence
   the fine one's nodes.  On a fine lattice of spacing 1 (a grid-sequencing solve of a deep,
   strongly nonlinear scene) the W-cycle made Newton worse (up to 144 iterations per step
   against 36), hence the V-cycle there;
-* smoothers: Richardson sweeps of block-Jacobi ILU(0) on the rediscretised levels
-  (``-mg_levels_*``), GMRES(3) with the same preconditioner on the Galerkin levels
-  (``-mg_galerkin_*``): with Richardson there too a seven-level hierarchy took 8 W-cycles
-  where two levels take 5 (25 V-cycles against 17), with GMRES 5.
+* smoothers: Richardson sweeps of block-Jacobi ILU(0) (``-mg_levels_*``), except on the
+  Galerkin levels below a fine lattice that resolves the mean free path, GMRES(3) with the
+  same preconditioner (``-mg_galerkin_*``): with Richardson there a seven-level hierarchy
+  took 8 W-cycles where two levels take 5 (with GMRES 5), while on the V-cycle hierarchy of
+  a spacing-1 lattice (depth 200's grid-sequencing solve) GMRES there took 200 linear
+  iterations where Richardson takes 120.
 
 Coarse lattices cover the fine one (a coarse lattice may reach up to one coarse spacing
 past the fine domain's right side and bottom), and their ownership ranges are derived from
@@ -226,9 +228,14 @@ class LatticeMultigrid:
             pc.setMGInterpolation(l, self.transfers[l])     # (PCMG transposes as needed)
             pc.setMGRestriction(l, self.transfers[l])
             pc.setMGCycleTypeOnLevel(l, self.cycles(l))
-            if not self.rediscretized[l]:
+            if self.galerkin_smoother(l):
                 pc.getMGSmoother(l).setOptionsPrefix((pc.getOptionsPrefix() or "")
                                                      + GALERKIN_SMOOTHER_PREFIX)
+
+    def galerkin_smoother(self, l: int) -> bool:
+        """Whether level ``l``'s smoother reads the ``mg_galerkin_`` options: a Galerkin level
+        of a hierarchy whose fine lattice resolves the mean free path (W-cycles)."""
+        return 0 < l and self.rediscretized[-1] and not self.rediscretized[l]
 
     @events.timed(events.MG_UPDATE)
     def update(self, X: PETSc.Vec, J: PETSc.Mat, pc: PETSc.PC) -> None:

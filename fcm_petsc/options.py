@@ -49,8 +49,8 @@ COMMON_DEFAULTS = {
     "mg_levels_ksp_max_it": "3",
     "mg_levels_pc_type": "bjacobi",
     "mg_levels_sub_pc_type": "ilu",
-    # ... and of Galerkin levels (coarse, so cheap): GMRES(3) sweeps, which keep a deep
-    # hierarchy's W-cycle as good as two levels
+    # ... and of the Galerkin levels below a lattice that resolves the mean free path (coarse,
+    # so cheap): GMRES(3) sweeps, which keep a deep hierarchy's W-cycle as good as two levels
     f"{GALERKIN_SMOOTHER_PREFIX}ksp_type": "gmres",
     f"{GALERKIN_SMOOTHER_PREFIX}ksp_max_it": "3",
     f"{GALERKIN_SMOOTHER_PREFIX}ksp_gmres_restart": "3",
@@ -337,9 +337,10 @@ def markdown() -> str:
         "",
         "## PETSc options set by default",
         "",
-        "The multigrid's smoothers read `-mg_levels_` options on the rediscretised levels and",
-        f"`-{GALERKIN_SMOOTHER_PREFIX}` options on the Galerkin levels (their coarse operators are",
-        "R A P products, see docs/numerics.md); the coarsest level reads `-mg_coarse_`.",
+        "The multigrid's smoothers read `-mg_levels_` options, except on the Galerkin levels",
+        "(coarse operators R A P) below a fine lattice that resolves the mean free path, where",
+        f"they read `-{GALERKIN_SMOOTHER_PREFIX}` options (docs/numerics.md); the coarsest level",
+        "reads `-mg_coarse_`.",
         "",
         "Every scene:",
         "",

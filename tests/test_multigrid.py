@@ -97,8 +97,12 @@ def test_w_cycle_on_galerkin_levels_keeps_deep_hierarchies_converging():
     assert w <= two_levels + 1 and w < v, (v, w, two_levels)
 
 
-@pytest.mark.parametrize("h, w_levels", [(0.25, [1, 2, 3]), (1.0, [])])
-def test_w_cycle_only_where_the_fine_lattice_resolves_the_mean_free_path(h, w_levels):
+@pytest.mark.parametrize("h, w_levels, gmres_levels", [(0.25, [1, 2, 3], [1, 2]), (1.0, [], [])])
+def test_w_cycle_only_where_the_fine_lattice_resolves_the_mean_free_path(h, w_levels,
+                                                                        gmres_levels):
+    """W-cycles from the levels above Galerkin levels, and the Galerkin levels' smoothers on
+    the mg_galerkin_ options (GMRES), only where the fine lattice resolves the mean free
+    path."""
     fine = Lattice(*geometry.lattice_shape(40.0, 20.0, h, False), h, False, PETSc.COMM_WORLD)
     scene = scene_from_dict({"domain": {"width": 40.0, "depth": 20.0, "spacing": h},
                              "model": {"effects": ["splitting", "merging"]}, "loads": []})
@@ -106,3 +110,10 @@ def test_w_cycle_only_where_the_fine_lattice_resolves_the_mean_free_path(h, w_le
                           max_levels=20, coarse_nodes=100, rediscretize_spacing=0.5,
                           galerkin_cycles=2)
     assert [l for l in range(1, mg.nlevels) if mg.cycles(l) == 2] == w_levels, mg.describe()
+    assert [l for l in range(1, mg.nlevels) if mg.galerkin_smoother(l)] == gmres_levels
+    pc = PETSc.PC().create(comm=PETSc.COMM_WORLD)
+    pc.setType(PETSc.PC.Type.MG)
+    mg.configure(pc)
+    prefixes = [pc.getMGSmoother(l).getOptionsPrefix() for l in range(1, mg.nlevels)]
+    assert [l for l, p in enumerate(prefixes, 1) if p == "mg_galerkin_"] == gmres_levels, prefixes
+    pc.destroy()

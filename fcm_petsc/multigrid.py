@@ -202,10 +202,14 @@ class LatticeMultigrid:
     def nlevels(self) -> int:
         return len(self.levels)
 
+    def _resolved_galerkin(self, l: int) -> bool:
+        """Whether level ``l`` is a Galerkin level below a fine lattice that resolves the mean
+        free path (what both its cycle and its smoother depend on)."""
+        return self.rediscretized[-1] and not self.rediscretized[l]
+
     def cycles(self, l: int) -> int:
         """Visits of level ``l - 1`` per visit of level ``l`` (1: V-cycle, 2: W-cycle)."""
-        w = self.rediscretized[-1] and not self.rediscretized[l - 1]
-        return self.galerkin_cycles if w else 1
+        return self.galerkin_cycles if self._resolved_galerkin(l - 1) else 1
 
     def describe(self) -> str:
         """One line per level: lattice size, spacing, how its operator is made, its cycle."""
@@ -221,8 +225,9 @@ class LatticeMultigrid:
 
     def configure(self, pc: PETSc.PC) -> None:
         """Give the hierarchy's levels and transfers to a PC of type ``mg`` (before its
-        ``setFromOptions``).  The smoothers of Galerkin levels read their options with the
-        prefix ``mg_galerkin_`` (after the PC's own) instead of ``mg_levels_``."""
+        ``setFromOptions``).  The smoothers of the levels :meth:`galerkin_smoother` names read
+        their options with the prefix ``mg_galerkin_`` (after the PC's own) instead of
+        ``mg_levels_``."""
         pc.setMGLevels(self.nlevels)
         for l in range(1, self.nlevels):
             pc.setMGInterpolation(l, self.transfers[l])     # (PCMG transposes as needed)
@@ -235,7 +240,7 @@ class LatticeMultigrid:
     def galerkin_smoother(self, l: int) -> bool:
         """Whether level ``l``'s smoother reads the ``mg_galerkin_`` options: a Galerkin level
         of a hierarchy whose fine lattice resolves the mean free path (W-cycles)."""
-        return 0 < l and self.rediscretized[-1] and not self.rediscretized[l]
+        return 0 < l and self._resolved_galerkin(l)
 
     @events.timed(events.MG_UPDATE)
     def update(self, X: PETSc.Vec, J: PETSc.Mat, pc: PETSc.PC) -> None:

@@ -41,9 +41,9 @@ COMMON_DEFAULTS = {
     "ksp_max_it": "200",
     "ksp_gmres_restart": "50",
     "pc_type": "mg",
-    # the smoother of rediscretised levels: 3 Richardson sweeps of block-Jacobi ILU(0)
-    # before and after the coarse correction.  GMRES(3) sweeps there (the first default)
-    # took the same Newton steps at 30-45 % more time per linear iteration (their
+    # the smoother (every level but those below): 3 Richardson sweeps of block-Jacobi
+    # ILU(0) before and after the coarse correction.  GMRES(3) sweeps (the first default)
+    # took the same Newton steps at 35-47 % more time per linear iteration (their
     # orthogonalisation; 3 more vectors a level)
     "mg_levels_ksp_type": "richardson",
     "mg_levels_ksp_max_it": "3",

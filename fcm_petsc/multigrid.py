@@ -27,9 +27,10 @@ fine node is the midpoint of exactly one coarse-lattice edge.  Hence
   the fine one's nodes.  On a fine lattice of spacing 1 (a grid-sequencing solve of a deep,
   strongly nonlinear scene) the W-cycle made Newton worse (up to 144 iterations per step
   against 36), hence the V-cycle there;
-* smoothers: Richardson sweeps of block-Jacobi ILU(0) (``-mg_levels_*``), except on the
-  Galerkin levels below a fine lattice that resolves the mean free path, GMRES(3) with the
-  same preconditioner (``-mg_galerkin_*``): with Richardson there a seven-level hierarchy
+* smoothers: Richardson sweeps of SOR, each rank's block symmetric Gauss-Seidel
+  (``-mg_levels_*``), except on the Galerkin levels below a fine lattice that resolves the
+  mean free path, GMRES(3) with block-Jacobi ILU(0) (``-mg_galerkin_*``): with Richardson
+  (of ILU(0)) there a seven-level hierarchy
   took 8 W-cycles where two levels take 5 (with GMRES 5), while on the V-cycle hierarchy of
   a spacing-1 lattice (depth 200's grid-sequencing solve) GMRES there took 200 linear
   iterations where Richardson takes 120.

@@ -41,14 +41,15 @@ COMMON_DEFAULTS = {
     "ksp_max_it": "200",
     "ksp_gmres_restart": "50",
     "pc_type": "mg",
-    # the smoother (every level but those below): 3 Richardson sweeps of block-Jacobi
-    # ILU(0) before and after the coarse correction.  GMRES(3) sweeps (the first default)
-    # took the same Newton steps at 35-47 % more time per linear iteration (their
-    # orthogonalisation; 3 more vectors a level)
+    # the smoother (every level but those below): 3 Richardson sweeps of SOR (each rank's
+    # block symmetric Gauss-Seidel) before and after the coarse correction.  GMRES(3) sweeps
+    # (the first default) took the same Newton steps at 35-47 % more time per linear
+    # iteration (their orthogonalisation; 3 more vectors a level); block-Jacobi ILU(0) (the
+    # second) the same steps in the same time, but its factors are a second copy of every
+    # level's matrix (1.4 M scene, one rank: 1,351 against 1,120 MB)
     "mg_levels_ksp_type": "richardson",
     "mg_levels_ksp_max_it": "3",
-    "mg_levels_pc_type": "bjacobi",
-    "mg_levels_sub_pc_type": "ilu",
+    "mg_levels_pc_type": "sor",
     # ... and of the Galerkin levels below a lattice that resolves the mean free path (coarse,
     # so cheap): GMRES(3) sweeps, which keep a deep hierarchy's W-cycle as good as two levels
     f"{GALERKIN_SMOOTHER_PREFIX}ksp_type": "gmres",

@@ -34,7 +34,7 @@ BOTTOMS = ("open", "wall")
 #: What enters through the bottom (and open sides): see `Domain`.
 BOUNDARIES = ("background", "mean-load")
 #: Peak memory of the solver per lattice node (measured), see `estimate_memory_bytes`.
-BYTES_PER_NODE = 6400
+BYTES_PER_NODE = 5760
 
 #: What ``[model] background`` said: "isotropic", "zero", {"family": "A" | "B", "q": q} or 6 floats.
 BackgroundSpec = str | dict[str, Any] | list[float]
@@ -191,11 +191,11 @@ def estimate_memory_bytes(scene: Scene) -> int:
     """Estimate of the solver's peak memory in bytes: `BYTES_PER_NODE` per lattice node.
 
     Measured peak resident memory summed over 2 ranks, less a tiny scene's (89 MiB per rank):
-    5.57 KiB per node on 40 x 20 at spacing 0.0625 (1.4 M unknowns) and 7.08 KiB on 400 x 200
-    at 0.5 (2.2 M unknowns, grid sequencing on a deep domain), for the Jacobian, ILU factors
-    and Galerkin operators on every multigrid level, Krylov and Newton vectors and numpy
-    temporaries.  6.25 KiB is within 25 % of both (12 % above the first, 12 % below the
-    second).
+    4.62 KiB per node on 40 x 20 at spacing 0.0625 (1.4 M unknowns) and 7.26 KiB on 400 x 200
+    at 0.5 (2.2 M unknowns, grid sequencing on a deep domain, the peak in the Galerkin
+    products), for the Jacobian and Galerkin operators on every multigrid level, ILU factors
+    on the Galerkin levels, Krylov and Newton vectors and numpy temporaries.  5.625 KiB is
+    within 25 % of both (22 % above the first, 23 % below the second).
     """
     nz, nx = scene.domain.shape
     return nz * nx * BYTES_PER_NODE

@@ -26,6 +26,7 @@ from .errors import SolveError, UnphysicalPathError
 from .options import (COARSE_PREFIX, coarse_options, fcm_option, options_in_force,
                       solver_options, unused_options)
 from .problem import Problem
+from .stagnation import StagnationTest
 
 SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
 #: A SNES that stops on a small step (CONVERGED_SNORM_RELATIVE) has converged only if the
@@ -340,6 +341,7 @@ class NewtonSolver:
         self.ksp = self.snes.getKSP()
         self.pc = self.ksp.getPC()
         self.mg = None
+        self.stagnation: StagnationTest | None = None
         if self.pc.getType() == PETSc.PC.Type.MG and background_grows(problem) and \
                 switch_to_direct(self.ksp, self.J, "the background does not absorb, which "
                                  "the multigrid cannot handle", log):
@@ -352,6 +354,10 @@ class NewtonSolver:
             self.mg.configure(self.pc)
             self.pc.setFromOptions()
             self.stats.multigrid = self.mg.describe()
+            window = int(fcm_option("fcm_ksp_stagnation_its"))
+            if window > 0:
+                self.stagnation = StagnationTest(window)
+                self.ksp.setConvergenceTest(self.stagnation)
         self.snes.setJacobian(self.jacobian, self.J, self.J)
         self.snes.setConvergenceHistory(length=1000, reset=True)   # each solve its own
         self.snes.setMonitor(self.monitor)
@@ -427,7 +433,7 @@ class NewtonSolver:
         converged = self.attempt(1.0, X)
         if not converged and stats.reason == "DIVERGED_LINEAR_SOLVE" and self.mg is not None \
                 and switch_to_direct(self.ksp, self.J, "the lattice multigrid failed on a "
-                                     "linear solve", self.log):
+                                     f"linear solve ({self._linear_failure()})", self.log):
             self.mg, stats.direct_fallback = None, "MUMPS LU"  # the Jacobian no longer feeds it
             stats.multigrid += "\n(the multigrid failed: replaced by MUMPS LU)"
             start.copy(X)
@@ -459,6 +465,12 @@ class NewtonSolver:
         self.snes.destroy()
         self.J.destroy()
         return Solution(lattice, self.disc, X, stats)
+
+    def _linear_failure(self) -> str:
+        """Why the last linear solve failed, in words."""
+        if self.stagnation is not None and self.stagnation.stalled:
+            return self.stagnation.stalled
+        return f"{self.stats.linear_reason} after {self.ksp.getIterationNumber()} iterations"
 
     def destroy(self) -> None:
         """Free the PETSc objects of a solver whose :meth:`solve` was not called."""

@@ -1,0 +1,50 @@
+"""A linear solve that stops making progress fails at once, not after ``-ksp_max_it``.
+
+When the lattice multigrid cannot solve a Newton step's linear system (a lattice that does not
+resolve the mean free path, far from the solution), FGMRES's residual stalls within a few
+per cent of its start and the solve used to run all 200 iterations of ``-ksp_max_it`` before
+the MUMPS fallback: about 310 s on depth 500's spacing-1 lattice.  :class:`StagnationTest`
+is PETSc's default test (``KSPConvergedDefault``: relative and absolute tolerance against
+the initial residual norm, divergence tolerance, NaN) plus one rule: at every multiple of
+``window`` iterations (``-fcm_ksp_stagnation_its``, 25) the residual must be at most half
+what it was ``window`` iterations before, else the solve ends as ``DIVERGED_MAX_IT``.  A solve
+that converges at all converges faster than that: the slowest measured, 45 iterations to a
+relative 1e-2 on a wandering Newton path (the spacing-1 lattice of a 400 x 100 layer), had
+fallen to 0.23 of its start at 25, while the failed one after it stood at 0.93.
+"""
+from __future__ import annotations
+
+import math
+
+from petsc4py import PETSc
+
+_REASON = PETSc.KSP.ConvergedReason
+
+
+class StagnationTest:
+    """Callable for ``KSP.setConvergenceTest`` (``window`` > 0 iterations); ``stalled`` says
+    why the last solve stopped early ("" if it did not)."""
+
+    def __init__(self, window: int):
+        self.window = window
+        self.stalled = ""
+        self._r0 = self._mark = 0.0
+
+    def __call__(self, ksp: PETSc.KSP, its: int, rnorm: float) -> int:
+        rtol, atol, dtol, _ = ksp.getTolerances()
+        if its == 0:
+            self._r0 = self._mark = rnorm
+            self.stalled = ""
+        if not math.isfinite(rnorm):
+            return _REASON.DIVERGED_NANORINF
+        if rnorm <= max(rtol * self._r0, atol):
+            return _REASON.CONVERGED_ATOL if rnorm <= atol else _REASON.CONVERGED_RTOL
+        if rnorm >= dtol * self._r0 and its > 0:
+            return _REASON.DIVERGED_DTOL
+        if its > 0 and its % self.window == 0:
+            if rnorm > 0.5 * self._mark:
+                self.stalled = (f"its residual fell from {self._mark:.3e} to {rnorm:.3e} "
+                                f"in iterations {its - self.window}-{its}, less than half")
+                return _REASON.DIVERGED_MAX_IT
+            self._mark = rnorm
+        return _REASON.CONVERGED_ITERATING

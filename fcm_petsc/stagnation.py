@@ -1,4 +1,4 @@
-"""A linear solve that stops making progress fails at once, not after ``-ksp_max_it``.
+"""A stalled linear solve fails within 25 iterations, not after ``-ksp_max_it``.
 
 When the lattice multigrid cannot solve a Newton step's linear system (a lattice that does not
 resolve the mean free path, far from the solution), FGMRES's residual stalls within a few
@@ -7,10 +7,11 @@ the MUMPS fallback: about 310 s on depth 500's spacing-1 lattice.  :class:`Stagn
 is PETSc's default test (``KSPConvergedDefault``: relative and absolute tolerance against
 the initial residual norm, divergence tolerance, NaN) plus one rule: at every multiple of
 ``window`` iterations (``-fcm_ksp_stagnation_its``, 25) the residual must be at most half
-what it was ``window`` iterations before, else the solve ends as ``DIVERGED_MAX_IT``.  A solve
-that converges at all converges faster than that: the slowest measured, 45 iterations to a
-relative 1e-2 on a wandering Newton path (the spacing-1 lattice of a 400 x 100 layer), had
-fallen to 0.23 of its start at 25, while the failed one after it stood at 0.93.
+what it was ``window`` iterations before, else the solve ends as ``DIVERGED_MAX_IT`` (the
+log of the MUMPS fallback gives the rule's numbers).  The converging solves measured were
+well inside the rule: the slowest, 45 iterations to a relative 1e-2 on a wandering Newton
+path (the spacing-1 lattice of a 400 x 100 layer), had fallen to 0.23 of its start at 25,
+while the failed one after it stood at 0.93.
 """
 from __future__ import annotations
 

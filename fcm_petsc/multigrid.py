@@ -30,10 +30,9 @@ fine node is the midpoint of exactly one coarse-lattice edge.  Hence
 * smoothers: Richardson sweeps of SOR, each rank's block symmetric Gauss-Seidel
   (``-mg_levels_*``), except on the Galerkin levels below a fine lattice that resolves the
   mean free path, GMRES(3) with block-Jacobi ILU(0) (``-mg_galerkin_*``): with Richardson
-  (of ILU(0)) there a seven-level hierarchy
-  took 8 W-cycles where two levels take 5 (with GMRES 5), while on the V-cycle hierarchy of
-  a spacing-1 lattice (depth 200's grid-sequencing solve) GMRES there took 200 linear
-  iterations where Richardson takes 120.
+  (of ILU(0)) there a seven-level hierarchy took 8 W-cycles where two levels take 5 (with
+  GMRES 5), while on the V-cycle hierarchy of a spacing-1 lattice (depth 200's
+  grid-sequencing solve) GMRES there took 200 linear iterations where Richardson takes 120.
 
 Coarse lattices cover the fine one (a coarse lattice may reach up to one coarse spacing
 past the fine domain's right side and bottom), and their ownership ranges are derived from

@@ -33,11 +33,14 @@ def test_a_stalled_solve_stops_at_a_checkpoint():
     assert its["25"] < 200 and its["25"] % 25 == 0, its
 
 
-def test_converging_solves_are_those_of_petscs_own_test():
+@pytest.mark.parametrize("linearized", [True, False])
+def test_converging_solves_are_those_of_petscs_own_test(linearized):
     """On a scene the multigrid solves, the rule never fires and the Python test is PETSc's
-    default: the same linear iterations at every Newton step and the same solution."""
+    default: the same linear iterations (the linearised scene's one solve to 1e-12, or every
+    fine Newton step's to its Eisenstat-Walker tolerance) and the same solution, which also
+    depends on the grid-sequencing solve before them."""
     loads = (SimpleNamespace(x=8.0, force=1.0, angle=90.0, width=1.0),)
-    problem = Problem(np.ones(6), 1.0, True, True, "traction", loads)
+    problem = Problem(np.ones(6), 1.0, True, linearized, "traction", loads)
     lat = lattice(16.0, 8.0, 0.25)
     ours, petscs = (solve(problem, lat, {"fcm_ksp_stagnation_its": w}) for w in ("25", "0"))
     assert ours.stats.converged and petscs.stats.converged

@@ -160,6 +160,10 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
     FcmOption("fcm_continuation_min_step", float, 1e-4,
               "give up the load continuation when its increment falls below this",
               minimum=0.0, maximum=1.0, open_minimum=True),
+    FcmOption("fcm_grid_sequence_min_step", float, 0.01,
+              "give up a grid-sequencing solve's load continuation when its increment falls "
+              "below this (the finer lattice then starts from the background)",
+              minimum=0.0, maximum=1.0, open_minimum=True),
     FcmOption("fcm_continuation_steps", int, 60,
               "most Newton solves in a load continuation (0: no continuation)", minimum=0),
     FcmOption("fcm_continuation_newton_steps", int, 20,

@@ -88,19 +88,19 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
 
 def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStats",
                       log, unphysical: Callable[[PETSc.Vec], str],
-                      heading: Callable[[PETSc.Vec, PETSc.Vec, float, float], str]) -> bool:
+                      heading: Callable[[PETSc.Vec, PETSc.Vec, float, float], str],
+                      min_step: float) -> bool:
     """Load continuation: reach the full load through solved fractions of it.
 
     Each step starts Newton from the last converged state; a failed step is retried with a
     quarter of the increment, a successful one doubles it.  ``-fcm_continuation_steps``
-    bounds the number of attempts, ``-fcm_continuation_min_step`` the smallest increment.
+    bounds the number of attempts, ``min_step`` the smallest increment.
     A converged fraction whose state is unphysical (``unphysical(X)`` says why) ends it: the
     loading path has left the physical states.  Where it stalls instead,
     ``heading(before, last, f_before, f_last)`` says where the path was going (recorded as
     ``stats.path_end``).
     """
     done, step = 0.0, float(fcm_option("fcm_continuation_first_step"))
-    min_step = float(fcm_option("fcm_continuation_min_step"))
     last, before, done_before = start.copy(), start.copy(), 0.0
     for _ in range(int(fcm_option("fcm_continuation_steps"))):
         target = min(1.0, done + step)
@@ -157,6 +157,7 @@ class SolveStats:
     unphysical: str = ""         # why the state at load_reached is unphysical (if it is)
     path_end: str = ""           # where a stalled loading path was heading (diagnostics)
     direct_fallback: str = ""    # "MUMPS LU" where the multigrid was replaced, or why LU failed
+    direct_retry: bool = False   # the full load solved again with MUMPS after the multigrid failed
     coarser: list["SolveStats"] = field(default_factory=list)  # grid sequencing, coarsest first
 
     @property
@@ -327,6 +328,7 @@ class NewtonSolver:
                  limiter_spacing: float | None = None):
         t0 = time.perf_counter()
         self.problem, self.lattice, self.log, self.on_step = problem, lattice, log, on_step
+        self.grid_sequencing = prefix == COARSE_PREFIX   # a coarse solve giving a start
         self.stats = SolveStats(linear_problem=problem.linear, unknowns=lattice.unknowns)
         self.disc = Discretisation(lattice, problem, scheme, limiter_spacing=limiter_spacing)
         self.J = self.disc.create_matrix()
@@ -437,7 +439,14 @@ class NewtonSolver:
             self.mg, stats.direct_fallback = None, "MUMPS LU"  # the Jacobian no longer feeds it
             stats.multigrid += "\n(the multigrid failed: replaced by MUMPS LU)"
             start.copy(X)
-            converged = self.attempt(1.0, X)
+            history = stats.residual_history   # (a linear scene's ksponly records none)
+            stats.direct_retry = problem.linear or not problem.loads or history[-1] <= history[0]
+            if stats.direct_retry:
+                converged = self.attempt(1.0, X)
+            else:   # measured on the hard cases: such a retry never converged
+                self.log(f"direct solve: no second Newton solve at the full load: its residual "
+                         f"had grown from {history[0]:.3e} to {history[-1]:.3e} (Newton was "
+                         "diverging); load continuation follows")
         if not converged and not problem.linear and problem.loads:
             # each continuation step starts near its solution: cap its Newton steps
             max_it = self.snes.getTolerances()[3]
@@ -448,7 +457,9 @@ class NewtonSolver:
             converged = _continue_in_load(
                 self.attempt, start, X, stats, self.log,
                 lambda x: negative_density(lattice, densities(x)),
-                lambda a, b, fa, fb: path_end(lattice, densities(a), densities(b), fa, fb))
+                lambda a, b, fa, fb: path_end(lattice, densities(a), densities(b), fa, fb),
+                float(fcm_option("fcm_grid_sequence_min_step" if self.grid_sequencing
+                                 else "fcm_continuation_min_step")))
             self.snes.setTolerances(max_it=max_it)
         if not converged and stats.direct_fallback:
             stats.direct_fallback = direct_failure(self.ksp) or stats.direct_fallback

@@ -41,6 +41,23 @@ def test_a_failed_multigrid_solve_is_redone_with_lu():
     assert np.max(np.abs(U - U_ref)) < 1e-10 * np.max(np.abs(U_ref))
 
 
+def test_a_converging_newton_solve_is_redone_with_lu_at_the_full_load():
+    """The multigrid's first linear solve fails (one iteration cannot reach ksp_rtol 1e-12)
+    before Newton's residual has grown: Newton starts again at the full load with MUMPS LU
+    and converges there, without load continuation, to the multigrid's solution."""
+    lat = lattice(16.0, 4.0, 0.25, True)
+    problem = Problem(np.ones(6), 1.0, True, False, "traction", LOAD)
+    reference = solve(problem, lat, {})
+    retried = solve(problem, lat, {"ksp_max_it": "1", "ksp_rtol": "1e-12",
+                                   "fcm_grid_sequence": "0"})
+    s = retried.stats
+    assert s.converged and s.direct_fallback == "MUMPS LU" and s.direct_retry
+    assert s.solves == 2 and not s.continuation
+    U, U_ref = (lat.owned_array(x.U) for x in (retried, reference))
+    # both converge to |F| <= snes_atol 1e-12 on a well-conditioned Jacobian
+    assert np.max(np.abs(U - U_ref)) < 1e-10 * np.max(np.abs(U_ref))
+
+
 def test_the_fallback_can_be_switched_off():
     lat = lattice(16.0, 4.0, 0.25, True)
     problem = Problem(np.ones(6), 1.0, True, True, "traction", LOAD)

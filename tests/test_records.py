@@ -31,13 +31,15 @@ def test_residual_history_holds_each_solve_once():
     """Force 1000 on the inflow surface fails at the full load and goes through load
     continuation (grid sequencing off, so all of it happens on this lattice; measured: 4
     continuation steps, 29 Newton steps, 34 entries, where 101 were recorded before; with
-    linear solves to at least 1e-2 the multigrid fails one at the full load, which is then
-    tried again with MUMPS, one solve more)."""
+    linear solves to at least 1e-2 the multigrid fails one at the full load, where Newton's
+    residual had grown from 1.4e3 to 1.7e4: continuation follows with MUMPS, and the full
+    load is not tried again, which a converging Newton would be: one solve more)."""
     sol, _ = solved(20.0, 10.0, 0.5, False, "inflow", 1000.0, scheme="positive",
                     options={"fcm_grid_sequence": "0"})
     s = sol.stats
     assert s.converged and len(s.continuation) >= 2
-    assert s.solves == 1 + bool(s.direct_fallback) + len(s.continuation)
+    assert s.direct_fallback == "MUMPS LU" and not s.direct_retry
+    assert s.solves == 1 + s.direct_retry + len(s.continuation)
     assert len(s.residual_history) == s.newton_iterations + s.solves
     assert len(s.residual_solve) == len(s.residual_history)
     # solve i holds its own steps 0..its_i: indices run 0, 0, ..., 1, 1, ... without gaps
@@ -63,8 +65,10 @@ def test_written_history_and_solve_index(write_scene, tmp_path):
         positive = r.stdout.split("solving with the limiter")[-1]
         continuation_steps = positive.count("load continuation: load factor")
         assert continuation_steps >= 2
-        # the full-load attempt, its MUMPS retry where the multigrid failed, then continuation
-        retried = "direct solve: the lattice multigrid failed" in positive
+        # the full-load attempt, its MUMPS retry where the multigrid failed (unless Newton
+        # was diverging), then continuation
+        retried = "direct solve: the lattice multigrid failed" in positive and \
+            "no second Newton solve at the full load" not in positive
         assert solves.max() + 1 == 1 + retried + continuation_steps
         assert len(history) == g.attrs["newton_iterations"] + solves.max() + 1
 

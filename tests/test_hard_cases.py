@@ -13,6 +13,8 @@ Measured on 20 x 10 domains at spacing 0.5 (the outcomes, not timings, are asser
   stalls below 1 % of the load, or meets a negative state.  With the inflow surface they
   are solved.
 """
+import re
+
 import h5py
 import numpy as np
 import pytest
@@ -185,6 +187,29 @@ def test_anisotropic_backgrounds_above_one(write_scene, tmp_path, family):
     r, a = outcome(write_scene, tmp_path, background=bg, surface="inflow",
                    loads=(NORMAL(10.0),), **D)
     assert_physical(r, a)
+
+
+def increments(log: str) -> list[float]:
+    """The load-fraction increments a log's continuation attempts tried, in order."""
+    return [float(t) - float(d) for t, d in
+            re.findall(r"load factor (\S+) \(last converged (\S+)\)", log)]
+
+
+def test_a_grid_sequencing_continuation_gives_up_sooner(write_scene, tmp_path):
+    """Background A with q = 2: on the coarse lattice the trapezoidal rule's path meets a
+    negative state and the limited scheme's stalls, its continuation stopping once the
+    increment would fall below -fcm_grid_sequence_min_step (0.01); the fine
+    lattice's own continuation goes on down to -fcm_continuation_min_step (1e-4) before it
+    stalls below 1 % of the load (measured: coarse increments down to 0.0125, fine ones to
+    0.0004)."""
+    r, _ = outcome(write_scene, tmp_path, background='{family = "A", q = 2.0}',
+                   loads=(NORMAL(10.0),), **D)
+    assert r.returncode == 4 and "load continuation stalled" in r.stderr
+    solves = r.stdout.split("grid sequencing: the coarse solve failed")
+    assert len(solves) == 3          # both schemes' coarse solves failed (trapezoidal, limited)
+    coarse = increments(solves[0]) + increments(solves[1].split("grid sequencing: solving")[1])
+    fine = increments(solves[2])
+    assert min(coarse) >= 0.01 and min(fine) < 0.01, (coarse, fine)
 
 
 def test_small_merge_weight(write_scene, tmp_path):

@@ -162,7 +162,8 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
               minimum=0.0, maximum=1.0, open_minimum=True),
     FcmOption("fcm_grid_sequence_min_step", float, 0.01,
               "give up a grid-sequencing solve's load continuation when its increment falls "
-              "below this (the finer lattice then starts from the background)",
+              "below this, instead of -fcm_continuation_min_step (the finer lattice then "
+              "starts from the background)",
               minimum=0.0, maximum=1.0, open_minimum=True),
     FcmOption("fcm_continuation_steps", int, 60,
               "most Newton solves in a load continuation (0: no continuation)", minimum=0),

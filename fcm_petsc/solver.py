@@ -432,6 +432,7 @@ class NewtonSolver:
         stats.setup_seconds = self._setup_seconds + time.perf_counter() - t0
         self._started = time.perf_counter()
         start = X.copy()
+        continuation = not problem.linear and bool(problem.loads)   # follows a failed solve
         converged = self.attempt(1.0, X)
         if not converged and stats.reason == "DIVERGED_LINEAR_SOLVE" and self.mg is not None \
                 and switch_to_direct(self.ksp, self.J, "the lattice multigrid failed on a "
@@ -440,14 +441,14 @@ class NewtonSolver:
             stats.multigrid += "\n(the multigrid failed: replaced by MUMPS LU)"
             start.copy(X)
             history = stats.residual_history   # (a linear scene's ksponly records none)
-            stats.direct_retry = problem.linear or not problem.loads or history[-1] <= history[0]
+            stats.direct_retry = not continuation or history[-1] <= history[0]
             if stats.direct_retry:
                 converged = self.attempt(1.0, X)
             else:   # measured on the hard cases: such a retry never converged
                 self.log(f"direct solve: no second Newton solve at the full load: its residual "
                          f"had grown from {history[0]:.3e} to {history[-1]:.3e} (Newton was "
                          "diverging); load continuation follows")
-        if not converged and not problem.linear and problem.loads:
+        if not converged and continuation:
             # each continuation step starts near its solution: cap its Newton steps
             max_it = self.snes.getTolerances()[3]
             self.snes.setTolerances(max_it=min(max_it,

@@ -80,12 +80,15 @@ class ResourceError(FcmError):
 
 class SolveError(FcmError):
     """The nonlinear or linear solver did not converge; ``stats`` is the solve's
-    :class:`~fcm_petsc.solver.SolveStats` (PETSc's reasons and the counts)."""
+    :class:`~fcm_petsc.solver.SolveStats` (PETSc's reasons and the counts), ``path_point``
+    the :class:`~fcm_petsc.solver.PathPoint` its load continuation left (another solve may
+    continue that loading path from it), or None."""
     exit_status = EXIT_NOT_CONVERGED
 
-    def __init__(self, message: str, stats: Any):
+    def __init__(self, message: str, stats: Any, path_point: Any = None):
         super().__init__(message)
         self.stats = stats
+        self.path_point = path_point
 
 
 class UnphysicalPathError(SolveError):

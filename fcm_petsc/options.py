@@ -162,9 +162,13 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
               minimum=0.0, maximum=1.0, open_minimum=True),
     FcmOption("fcm_grid_sequence_min_step", float, 0.01,
               "give up a grid-sequencing solve's load continuation when its increment falls "
-              "below this, instead of -fcm_continuation_min_step (the finer lattice then "
-              "starts from the background)",
+              "below this, instead of -fcm_continuation_min_step",
               minimum=0.0, maximum=1.0, open_minimum=True),
+    FcmOption("fcm_continuation_resume", int, 1,
+              "a failed load continuation hands its path on: the finer lattice after a "
+              "grid-sequencing solve, and the positive scheme's limited solve after the "
+              "trapezoidal rule's, continue it from its last converged state short of where "
+              "it ended (0: they start from the background)", choices=(0, 1)),
     FcmOption("fcm_continuation_steps", int, 60,
               "most Newton solves in a load continuation (0: no continuation)", minimum=0),
     FcmOption("fcm_continuation_newton_steps", int, 20,

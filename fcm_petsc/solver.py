@@ -40,8 +40,9 @@ KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isu
 
 def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, str], log,
                    scheme: str, coarser: list["SolveStats"], levels: int | None,
-                   on_step=None, limiter_spacing: float | None = None):
-    """Grid sequencing: solve on the lattice of spacing 2h first and interpolate.
+                   on_step=None, limiter_spacing: float | None = None) -> "PathPoint | None":
+    """Grid sequencing: solve on the lattice of spacing 2h first, for the fine solve to start
+    from (:meth:`PathPoint.start` interpolates).
 
     The statistics of the coarse solves (also a failed one) are appended to ``coarser``,
     coarsest first.  They run in the PETSc log stage ``events.GRID_SEQUENCING``.
@@ -49,12 +50,12 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
     ``levels`` (default ``-fcm_grid_sequence``, 1) nests this that many times; 0 switches it
     off.  Newton on the fine lattice then starts close to its solution, which on deep domains
     saves most of the damped steps from the background.  The coarse solves read their
-    SNES/KSP/PC options with the prefix ``fcm_coarse_`` (defaults: the fine solve's).  A coarse
-    solve that fails is reported and skipped.
-
-    Returns the initial guess as ``start(lattice, X)``, to be called once (it frees the coarse
-    solution and the interpolation, so the fine solve does not carry them), or None.
+    SNES/KSP/PC options with the prefix ``fcm_coarse_`` (defaults: the fine solve's).
     The coarse solves keep the fine lattice's ``limiter_spacing`` (default ``lattice.h``).
+
+    Returns the coarse solution at the full load; where the coarse solve failed, the point
+    its load continuation left (the fine lattice continues that path), or None (the fine
+    solve starts from the inflow state); None too without a coarse lattice.
     """
     if levels is None:
         levels = int(fcm_option("fcm_grid_sequence"))
@@ -71,38 +72,50 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
                                            limiter_spacing=limiter_spacing or lattice.h)
     except SolveError as exc:
         coarser += exc.stats.levels
-        log(f"grid sequencing: the coarse solve failed ({exc}); starting from the background")
-        return None
+        log(f"grid sequencing: the coarse solve failed ({exc})"
+            + ("; starting from the background" if exc.path_point is None else ""))
+        return exc.path_point
     coarser += coarse_solution.stats.levels
-    guess = coarse_solution.U
-    P = interpolation(coarse, lattice)
     log(f"grid sequencing: back on the {lattice.nz} x {lattice.nx} lattice")
+    return PathPoint(coarse, 1.0, coarse_solution.U)
 
-    def start(lat: Lattice, X: PETSc.Vec) -> None:
-        # used once: the interpolation and the coarse solution go before the fine solve
-        P.mult(guess, X)
-        P.destroy()
-        guess.destroy()
-    return start
+
+def _continued(path: "PathPoint | None", log) -> "PathPoint | None":
+    """``path``, or None (its state freed) where it is a failed solve's and
+    ``-fcm_continuation_resume`` is 0."""
+    if path is None or path.load >= 1.0 or int(fcm_option("fcm_continuation_resume")):
+        return path
+    log("load continuation: not continuing the failed solve's loading path "
+        "(-fcm_continuation_resume 0): starting from the background")
+    path.U.destroy()
+    return None
 
 
 def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStats",
                       log, unphysical: Callable[[PETSc.Vec], str],
                       heading: Callable[[PETSc.Vec, PETSc.Vec, float, float], str],
-                      min_step: float) -> bool:
+                      min_step: float, done: float = 0.0) -> tuple[float, PETSc.Vec] | None:
     """Load continuation: reach the full load through solved fractions of it.
 
-    Each step starts Newton from the last converged state; a failed step is retried with a
-    quarter of the increment, a successful one doubles it.  ``-fcm_continuation_steps``
+    ``start`` is the converged state at the fraction ``done`` (0: the inflow state; at a
+    larger fraction it is checked as the steps' states are).  Each
+    step starts Newton from the last converged state; a failed step is retried with a
+    quarter of the increment it tried, a successful one doubles it.  ``-fcm_continuation_steps``
     bounds the number of attempts, ``min_step`` the smallest increment.
     A converged fraction whose state is unphysical (``unphysical(X)`` says why) ends it: the
     loading path has left the physical states.  Where it stalls instead,
     ``heading(before, last, f_before, f_last)`` says where the path was going (recorded as
-    ``stats.path_end``).
+    ``stats.path_end``).  ``X`` ends as the last converged state.
+
+    Returns, when the path ended short of the full load, its converged state before the last
+    one (the last physical one, if the path ended unphysical) with its fraction, for another
+    solve to continue from; None when it reached the full load or has no such state.
     """
-    done, step = 0.0, float(fcm_option("fcm_continuation_first_step"))
-    last, before, done_before = start.copy(), start.copy(), 0.0
-    for _ in range(int(fcm_option("fcm_continuation_steps"))):
+    first = done
+    step = float(fcm_option("fcm_continuation_first_step"))
+    last, before, done_before = start.copy(), start.copy(), done
+    stats.unphysical = unphysical(start) if done > 0.0 else ""
+    for _ in range(int(fcm_option("fcm_continuation_steps")) if not stats.unphysical else 0):
         target = min(1.0, done + step)
         last.copy(X)
         log(f"load continuation: load factor {target:.4g} (last converged {done:.4g})")
@@ -117,17 +130,19 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
             stats.unphysical = unphysical(X)
             if stats.unphysical:
                 break
-        else:
-            step *= 0.25
+        else:   # a quarter of the increment tried (less than the step where capped at 1)
+            step = 0.25 * (target - done)
             if step < min_step:
                 break
     last.copy(X)
     stats.load_reached = done
-    if done > 0.0 and done < 1.0 and not stats.unphysical:
+    if first < done < 1.0 and not stats.unphysical:
         stats.path_end = heading(before, last, done_before, done)
-    before.destroy()
     last.destroy()
-    return done >= 1.0
+    if 0.0 < done_before < done < 1.0:
+        return done_before, before
+    before.destroy()
+    return None
 
 
 @dataclass
@@ -180,12 +195,37 @@ class SolveStats:
 
 
 @dataclass
+class PathPoint:
+    """A converged state ``U`` on ``lattice`` at the fraction ``load`` of the loads: a
+    solution (load 1), or a state on a loading path that ended short of the full load,
+    for another solve to continue from."""
+    lattice: Lattice
+    load: float
+    U: PETSc.Vec
+
+    def start(self, lattice: Lattice) -> Callable[[Lattice, PETSc.Vec], None]:
+        """The initial guess ``start(lattice, X)`` on ``lattice`` (this point's, or the next
+        finer one: interpolated), to be called once: it frees ``U``."""
+        def start(lat: Lattice, X: PETSc.Vec) -> None:
+            if self.lattice is lattice:
+                self.U.copy(X)
+            else:
+                P = interpolation(self.lattice, lattice)
+                P.mult(self.U, X)
+                P.destroy()
+            self.U.destroy()
+        return start
+
+
+@dataclass
 class Solution:
-    """The unknown ``U`` (``P``, or ``P - background`` when linearised) on ``lattice``."""
+    """The unknown ``U`` (``P``, or ``P - background`` when linearised) on ``lattice``.
+    A failed solve's load continuation leaves ``path_point`` (:func:`_continue_in_load`)."""
     lattice: Lattice
     discretisation: Discretisation
     U: PETSc.Vec
     stats: SolveStats
+    path_point: PathPoint | None = None
 
     def densities(self) -> np.ndarray:
         """Owned chain densities ``P``, shape ``(ny_owned, nx_owned, 6)`` (a copy)."""
@@ -216,10 +256,11 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
     if scheme != "positive" or problem.linear:
         return solve_scheme(problem, lattice, scene_options, scheme=scheme, **args)
     log("positive scheme: the trapezoidal rule first")
+    point = None
     try:
         first = solve_scheme(problem, lattice, scene_options, scheme="second-order", **args)
     except SolveError as exc:
-        spent, why = exc.stats.levels, str(exc)
+        spent, why, point = exc.stats.levels, str(exc), exc.path_point
     else:
         why = negative_density(lattice, first.densities())
         if not why:
@@ -231,7 +272,8 @@ def solve(problem: Problem, lattice: Lattice, scene_options: dict[str, str],
     log(f"positive scheme: the trapezoidal rule's solve is not the answer ({why}); solving "
         "with the limiter")
     try:
-        solution = solve_scheme(problem, lattice, scene_options, scheme="positive", **args)
+        solution = solve_scheme(problem, lattice, scene_options, scheme="positive",
+                                path=point, **args)
     except SolveError as exc:
         exc.stats.coarser = spent + exc.stats.coarser
         raise
@@ -245,13 +287,17 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
                  scheme: str = "second-order", *, grid_sequence: int | None = None,
                  options_prefix: str = "",
                  on_step: Callable[[int, float], None] | None = None,
-                 limiter_spacing: float | None = None) -> Solution:
+                 limiter_spacing: float | None = None,
+                 path: PathPoint | None = None) -> Solution:
     """Solve ``problem`` on ``lattice`` with ``scheme`` as it is; raise :class:`SolveError`
-    if it does not converge.
+    (with the path point its load continuation left) if it does not converge.
 
     ``initial(lattice, U)`` may fill the initial guess; the default is the inflow state
     (the background, or zero when linearised), reached through ``grid_sequence`` levels of
-    grid sequencing (default ``-fcm_grid_sequence``).  The SNES, KSP and PC read their options
+    grid sequencing (default ``-fcm_grid_sequence``).  A ``path`` point (on ``lattice``) of
+    a failed solve replaces both: this solve continues that loading path from it
+    (:meth:`NewtonSolver.solve`), as the fine lattice does from a failed grid-sequencing
+    solve's, unless ``-fcm_continuation_resume`` is 0.  The SNES, KSP and PC read their options
     with ``options_prefix``.  ``log`` and ``on_step``: as for :class:`NewtonSolver` (every
     solve of the grid sequencing gets them); ``limiter_spacing``: the h of the positive
     scheme's θ (:class:`~fcm_petsc.assembly.Discretisation`), for a lattice standing in for
@@ -261,12 +307,21 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
     parallel = lattice.da.getComm().getSize() > 1
     with solver_options(scene_options, problem.linear, parallel) as defaults:
         coarser: list[SolveStats] = []
-        if initial is None and not problem.linear:
-            initial = _grid_sequence(problem, lattice, scene_options, log, scheme, coarser,
-                                     grid_sequence, on_step, limiter_spacing)
+        path = _continued(path, log)
+        if path is None and initial is None and not problem.linear:
+            path = _continued(_grid_sequence(problem, lattice, scene_options, log, scheme,
+                                             coarser, grid_sequence, on_step,
+                                             limiter_spacing), log)
+        initial_load = 1.0
+        if path is not None:
+            initial, initial_load = path.start(lattice), path.load
+            if path.load < 1.0:
+                log(f"load continuation: continuing the failed solve's loading path from its "
+                    f"state at {100 * path.load:.3g} % of the load (on the {path.lattice.nz} "
+                    f"x {path.lattice.nx} lattice)")
         solution = NewtonSolver(problem, lattice, scheme, options_prefix, log=log,
                                 on_step=on_step,
-                                limiter_spacing=limiter_spacing).solve(initial)
+                                limiter_spacing=limiter_spacing).solve(initial, initial_load)
         solution.stats.coarser = coarser
         free_dropped_objects(lattice.da.getComm())
         unused = unused_options()
@@ -281,15 +336,19 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
                    f"after {len(s.continuation)} steps ({why})"
                    + (f": {s.path_end}" if s.path_end else "") if s.continuation else "")
         if s.unphysical:
+            where = (f"continuation step {len(s.continuation)}" if s.continuation else
+                     "the state a failed solve's loading path left")
             raise UnphysicalPathError(
                 f"no physical solution on the loading path: at {100 * s.load_reached:.3g} % of "
-                f"the load (continuation step {len(s.continuation)}, {s.newton_iterations} "
-                f"Newton steps) the steady state already has a {s.unphysical}", s)
+                f"the load ({where}, {s.newton_iterations} Newton steps) the steady state "
+                f"already has a {s.unphysical}", s,
+                solution.path_point)
         fallback = "" if s.direct_fallback in ("", "MUMPS LU") else f"; {s.direct_fallback}"
         raise SolveError(
             f"solver did not converge: SNES {s.reason}, linear solver {s.linear_reason}, "
             f"{s.newton_iterations} Newton steps, {s.linear_iterations} linear "
-            f"iterations, last residual {s.final_residual:.3e}{stalled}{fallback}", s)
+            f"iterations, last residual {s.final_residual:.3e}{stalled}{fallback}", s,
+            solution.path_point)
     return solution
 
 
@@ -418,36 +477,37 @@ class NewtonSolver:
             return False
         return reason > 0 and (not self.problem.linear or kr > 0)
 
-    def solve(self, initial: Callable[[Lattice, PETSc.Vec], None] | None = None) -> Solution:
-        """Newton from ``initial(lattice, X)`` (default: the inflow state); the SNES and the
-        Jacobian are destroyed after it, the solution vector goes with the result."""
+    def solve(self, initial: Callable[[Lattice, PETSc.Vec], None] | None = None,
+              initial_load: float = 1.0) -> Solution:
+        """Newton from ``initial(lattice, X)`` (default: the inflow state) at the full load,
+        then load continuation from the inflow state if that fails.  With ``initial_load``
+        < 1, ``initial`` is a converged state at that fraction on a loading path a failed
+        solve left: Newton solves there first and load continuation goes on from it (from
+        the inflow state, as above, if that fails).  The SNES and the Jacobian are destroyed
+        after it, the solution vector goes with the result."""
         t0 = time.perf_counter()
         problem, lattice, stats, X = self.problem, self.lattice, self.stats, self.X
+        inflow = X.duplicate()
+        lattice.owned_array(inflow, readonly=False)[...] = problem.inflow_state
         if initial is None:
-            lattice.owned_array(X, readonly=False)[...] = problem.inflow_state
+            inflow.copy(X)
         else:
             initial(lattice, X)
         if problem.linear:
             self.log("linear scene: one linear solve (SNES ksponly), operator assembled once")
         stats.setup_seconds = self._setup_seconds + time.perf_counter() - t0
         self._started = time.perf_counter()
-        start = X.copy()
         continuation = not problem.linear and bool(problem.loads)   # follows a failed solve
-        converged = self.attempt(1.0, X)
-        if not converged and stats.reason == "DIVERGED_LINEAR_SOLVE" and self.mg is not None \
-                and switch_to_direct(self.ksp, self.J, "the lattice multigrid failed on a "
-                                     f"linear solve ({self._linear_failure()})", self.log):
-            self.mg, stats.direct_fallback = None, "MUMPS LU"  # the Jacobian no longer feeds it
-            stats.multigrid += "\n(the multigrid failed: replaced by MUMPS LU)"
-            start.copy(X)
-            history = stats.residual_history   # (a linear scene's ksponly records none)
-            stats.direct_retry = not continuation or history[-1] <= history[0]
-            if stats.direct_retry:
-                converged = self.attempt(1.0, X)
-            else:   # measured on the hard cases: such a retry never converged
-                self.log(f"direct solve: no second Newton solve at the full load: its residual "
-                         f"had grown from {history[0]:.3e} to {history[-1]:.3e} (Newton was "
-                         "diverging); load continuation follows")
+        resumed = initial_load < 1.0 and continuation
+        if resumed:
+            resumed = self._first_solve(initial_load, X, continuation)
+            if not resumed:
+                self.log(f"load continuation: Newton failed at {100 * initial_load:.3g} % of "
+                         "the load from the path's state: starting from the background")
+                inflow.copy(X)
+        start = X.copy()
+        converged = False if resumed else self._first_solve(1.0, X, continuation)
+        path = None
         if not converged and continuation:
             # each continuation step starts near its solution: cap its Newton steps
             max_it = self.snes.getTolerances()[3]
@@ -455,13 +515,17 @@ class NewtonSolver:
                                                int(fcm_option("fcm_continuation_newton_steps"))))
             def densities(x: PETSc.Vec) -> np.ndarray:
                 return problem.total_density(lattice.owned_array(x))
-            converged = _continue_in_load(
+            path = _continue_in_load(
                 self.attempt, start, X, stats, self.log,
                 lambda x: negative_density(lattice, densities(x)),
                 lambda a, b, fa, fb: path_end(lattice, densities(a), densities(b), fa, fb),
                 float(fcm_option("fcm_grid_sequence_min_step" if self.grid_sequencing
-                                 else "fcm_continuation_min_step")))
+                                 else "fcm_continuation_min_step")),
+                initial_load if resumed else 0.0)
+            converged = stats.load_reached >= 1.0
             self.snes.setTolerances(max_it=max_it)
+        start.destroy()
+        inflow.destroy()
         if not converged and stats.direct_fallback:
             stats.direct_fallback = direct_failure(self.ksp) or stats.direct_fallback
         stats.solve_seconds = time.perf_counter() - self._started
@@ -476,7 +540,36 @@ class NewtonSolver:
         stats.converged = converged and np.isfinite(stats.final_residual)
         self.snes.destroy()
         self.J.destroy()
-        return Solution(lattice, self.disc, X, stats)
+        point = None if path is None else PathPoint(lattice, *path)
+        return Solution(lattice, self.disc, X, stats, point)
+
+    def _first_solve(self, load: float, X: PETSc.Vec, continuation: bool) -> bool:
+        """Newton at ``load`` from ``X``; where the multigrid fails on a linear solve, MUMPS
+        LU takes over and Newton starts again from the same state, unless load continuation
+        follows and this Newton was diverging.  True if it converged."""
+        start = X.copy()
+        converged = self.attempt(load, X)
+        if not converged and self.stats.reason == "DIVERGED_LINEAR_SOLVE" and \
+                self.mg is not None and switch_to_direct(
+                    self.ksp, self.J, "the lattice multigrid failed on a linear solve "
+                    f"({self._linear_failure()})", self.log):
+            stats = self.stats
+            self.mg, stats.direct_fallback = None, "MUMPS LU"  # the Jacobian no longer feeds it
+            stats.multigrid += "\n(the multigrid failed: replaced by MUMPS LU)"
+            start.copy(X)
+            # this solve's residuals (a linear scene's ksponly records none)
+            history = stats.residual_history[stats.residual_solve.index(stats.solves - 1):] \
+                if continuation else []
+            stats.direct_retry = not continuation or history[-1] <= history[0]
+            if stats.direct_retry:
+                converged = self.attempt(load, X)
+            else:   # measured on the hard cases: such a retry never converged
+                where = "the full load" if load >= 1.0 else f"{100 * load:.3g} % of the load"
+                self.log(f"direct solve: no second Newton solve at {where}: its residual had "
+                         f"grown from {history[0]:.3e} to "
+                         f"{history[-1]:.3e} (Newton was diverging); load continuation follows")
+        start.destroy()
+        return converged
 
     def _linear_failure(self) -> str:
         """Why the last linear solve failed, in words."""

@@ -112,6 +112,11 @@ def test_strong_loads_under_traction_are_refused_with_a_reason(write_scene, tmp_
     assert r.returncode == 3 and a is None
     assert "no physical solution on the loading path: at 10 % of the load" in r.stderr
     assert "chain 4" in r.stderr and "z = 0" in r.stderr
+    # the coarse trapezoidal path meets a negative state at 15 %: the fine lattice continues
+    # it from 10 %, where its own state is already negative
+    assert ("continuing the failed solve's loading path from its state at 10 % of the load "
+            "(on the 13 x 21 lattice)") in r.stdout
+    assert "at 10 % of the load (the state a failed solve's loading path left" in r.stdout
 
 
 @pytest.mark.parametrize("width", [0.0, 0.1])
@@ -195,21 +200,40 @@ def increments(log: str) -> list[float]:
             re.findall(r"load factor (\S+) \(last converged (\S+)\)", log)]
 
 
+A2 = dict(background='{family = "A", q = 2.0}', loads=(NORMAL(10.0),), **D)
+A2_STALL = "load continuation stalled at 0.234 % of the load"
+
+
 def test_a_grid_sequencing_continuation_gives_up_sooner(write_scene, tmp_path):
-    """Background A with q = 2: on the coarse lattice the trapezoidal rule's path meets a
+    """Background A with q = 2, each solve starting from the background
+    (-fcm_continuation_resume 0): on the coarse lattice the trapezoidal rule's path meets a
     negative state and the limited scheme's stalls, its continuation stopping once the
     increment would fall below -fcm_grid_sequence_min_step (0.01); the fine
     lattice's own continuation goes on down to -fcm_continuation_min_step (1e-4) before it
     stalls below 1 % of the load (measured: coarse increments down to 0.0125, fine ones to
     0.0004)."""
-    r, _ = outcome(write_scene, tmp_path, background='{family = "A", q = 2.0}',
-                   loads=(NORMAL(10.0),), **D)
-    assert r.returncode == 4 and "load continuation stalled" in r.stderr
+    r, _ = outcome(write_scene, tmp_path, "-fcm_continuation_resume", "0", **A2)
+    assert r.returncode == 4 and A2_STALL in r.stderr
     solves = r.stdout.split("grid sequencing: the coarse solve failed")
     assert len(solves) == 3          # both schemes' coarse solves failed (trapezoidal, limited)
     coarse = increments(solves[0]) + increments(solves[1].split("grid sequencing: solving")[1])
     fine = increments(solves[2])
     assert min(coarse) >= 0.01 and min(fine) < 0.01, (coarse, fine)
+
+
+def test_the_limited_scheme_continues_the_trapezoidal_path(write_scene, tmp_path):
+    """Background A with q = 2 with the defaults: the trapezoidal rule's fine path meets a
+    negative state at 0.684 % of the load; the limited scheme starts from its last physical
+    state (0.645 %), where Newton fails, and falls back to the background: it stalls where
+    it does when every solve starts from the background (the test above)."""
+    r, _ = outcome(write_scene, tmp_path, **A2)
+    assert r.returncode == 4 and A2_STALL in r.stderr
+    assert r.stdout.count("grid sequencing: solving") == 1   # the limited scheme has none
+    limited = r.stdout.split("positive scheme: the trapezoidal rule's solve is not the")[1]
+    assert ("continuing the failed solve's loading path from its state at 0.645 % of the load "
+            "(on the 24 x 41 lattice)") in limited
+    assert ("Newton failed at 0.645 % of the load from the path's state: starting from the "
+            "background") in limited
 
 
 def test_small_merge_weight(write_scene, tmp_path):

@@ -1,0 +1,74 @@
+"""Load continuation's bookkeeping (``fcm_petsc.solver._continue_in_load``) on a model path.
+
+The state is a density ``d(f) = 1 - f / zero`` at load fraction f (in every entry of a
+small vector); Newton "converges" exactly when the target is at most ``fold`` (no steady
+state beyond it).  Asserted: the fractions tried, where the path ends, and the state it
+hands on for another solve to continue from.  The default -fcm_continuation_first_step
+(0.1) applies.
+"""
+import pytest
+from petsc4py import PETSc
+
+from fcm_petsc.solver import SolveStats, _continue_in_load
+
+
+def run(fold: float, zero: float, done: float = 0.0, min_step: float = 1e-4):
+    tried: list[float] = []
+
+    def attempt(target: float, X: PETSc.Vec) -> bool:
+        tried.append(target)
+        if target > fold:
+            X.set(float("nan"))           # a failed Newton leaves garbage behind
+            return False
+        X.set(1.0 - target / zero)
+        return True
+
+    start, X = PETSc.Vec().createSeq(3), PETSc.Vec().createSeq(3)
+    start.set(1.0 - done / zero)
+    stats = SolveStats()
+    point = _continue_in_load(
+        attempt, start, X, stats, lambda line: None,
+        lambda x: "negative" if x.min()[1] < 0.0 else "",
+        lambda a, b, fa, fb: f"heading from {fa:g} to {fb:g}", min_step, done)
+    return tried, stats, X.max()[1], point
+
+
+def test_a_path_that_turns_negative_hands_on_its_last_physical_state():
+    tried, stats, x, point = run(fold=1.0, zero=0.5)
+    assert tried == pytest.approx([0.1, 0.3, 0.7])
+    assert stats.unphysical == "negative" and stats.load_reached == pytest.approx(0.7)
+    assert x == pytest.approx(1.0 - 0.7 / 0.5)              # X: the last converged state
+    load, state = point
+    assert load == pytest.approx(0.3) and state.max()[1] == pytest.approx(1.0 - 0.3 / 0.5)
+
+
+def test_a_stalled_path_hands_on_the_state_before_its_last():
+    # each failure retries a quarter of the increment it tried, each success doubles it,
+    # until the increment would fall below min_step (0.01 after 0.3625 fails)
+    tried, stats, x, point = run(fold=0.35, zero=10.0, min_step=0.01)
+    assert tried == pytest.approx([0.1, 0.3, 0.7, 0.4, 0.325, 0.375, 0.3375, 0.3625])
+    assert stats.load_reached == pytest.approx(0.3375) and not stats.unphysical
+    assert stats.path_end == "heading from 0.325 to 0.3375"
+    load, state = point
+    assert load == pytest.approx(0.325) and state.max()[1] == pytest.approx(1 - 0.325 / 10)
+
+
+def test_a_failed_step_capped_at_the_full_load_is_not_tried_again():
+    # from 0.9 the doubled increment 0.4 is capped at 1; after that fails the next target is
+    # a quarter of the 0.1 tried (0.925), not 0.9 + 0.4 / 4 (the full load once more)
+    tried, stats, _, _ = run(fold=0.9, zero=10.0, done=0.3)
+    assert tried[:7] == pytest.approx([0.4, 0.6, 1.0, 0.7, 0.9, 1.0, 0.925])
+    assert stats.load_reached == pytest.approx(0.9)
+
+
+def test_a_path_that_reaches_the_full_load_hands_on_nothing():
+    tried, stats, x, point = run(fold=2.0, zero=10.0)
+    assert tried == pytest.approx([0.1, 0.3, 0.7, 1.0]) and stats.load_reached == 1.0
+    assert point is None and x == pytest.approx(0.9)
+
+
+def test_a_continued_path_whose_start_is_negative_stops_there():
+    tried, stats, x, point = run(fold=1.0, zero=0.5, done=0.6)
+    assert tried == [] and stats.unphysical == "negative"
+    assert stats.load_reached == 0.6 and x == pytest.approx(1.0 - 0.6 / 0.5)
+    assert point is None

@@ -91,13 +91,11 @@ def path_end(lattice: Lattice, P_before: np.ndarray, P_last: np.ndarray, f_befor
     one that changes fastest.  One phrase, the same on every rank.
     """
     mpi = lattice.da.getComm().tompi4py()
-    active = ~lattice.inactive
-    now = P_last.reshape(-1, model.NDIR)[active]
-    rate = (now - P_before.reshape(-1, model.NDIR)[active]) / (f_last - f_before)
+    (_, now), rate, zero_at = _continued_linearly(lattice, [P_before, P_last],
+                                                  [f_before, f_last])
     falling = rate < 0
-    # where each falling density would vanish, as a load fraction (inf where none falls)
-    zero_at = np.where(falling, f_last + now / np.where(falling, -rate, 1.0), np.inf)
     key = zero_at if falling.any() else -np.abs(rate)
+    active = ~lattice.inactive
     x, z = (c.ravel()[active] for c in lattice.owned_coordinates())
     local = (np.inf, None)
     if now.size:
@@ -117,6 +115,47 @@ def path_end(lattice: Lattice, P_before: np.ndarray, P_last: np.ndarray, f_befor
                 f"({value:.3g}, {per_percent}) reaches zero first, at about "
                 f"{100 * (f_last + value / -r):.3g} % of the load")
     return f"no density falls along the path; the fastest change is {where} ({per_percent})"
+
+
+def _continued_linearly(lattice: Lattice, P: list[np.ndarray], f: list[float]):
+    """The active nodes' densities of each state ``P[i]`` (flat, chains last), the rate of
+    change between the last two (per unit load fraction), and the fraction where each
+    falling density would vanish continued linearly (inf where it does not fall)."""
+    active = ~lattice.inactive
+    flat = [p.reshape(-1, model.NDIR)[active] for p in P]
+    rate = (flat[-1] - flat[-2]) / (f[-1] - f[-2])
+    falling = rate < 0
+    zero_at = np.where(falling, f[-1] + flat[-1] / np.where(falling, -rate, 1.0), np.inf)
+    return flat, rate, zero_at
+
+
+def first_zero(lattice: Lattice, P: list[np.ndarray], f: list[float]) -> float:
+    """The load fraction at which a loading path's first chain density vanishes, predicted
+    from its last two or three converged states (owned densities ``P`` at increasing
+    fractions ``f``); inf if no density falls.  The same on every rank.
+
+    The density that, continued linearly from the last two states, vanishes first is
+    followed through all three by inverse quadratic interpolation (the fraction a quadratic
+    in that density), which is exact for a density falling like the square root of the
+    distance to a fold of the path, where the linear continuation arrives late.  Where the
+    three values do not fall monotonically, or the quadratic has turned back before zero,
+    the linear fraction stands.
+    """
+    flat, _, zero_at = _continued_linearly(lattice, P, f)
+    local = (np.inf, np.inf)
+    if zero_at.size and np.isfinite(zero_at).any():
+        i = int(np.argmin(zero_at))
+        linear = guess = float(zero_at.flat[i])
+        if len(P) == 3:
+            d0, d1, d2 = (float(p.flat[i]) for p in flat)
+            if d0 > d1 > d2 > 0.0:
+                f0, f1, f2 = f
+                quadratic = (f0 * d1 * d2 / ((d0 - d1) * (d0 - d2))
+                             + f1 * d0 * d2 / ((d1 - d0) * (d1 - d2))
+                             + f2 * d0 * d1 / ((d2 - d0) * (d2 - d1)))
+                guess = quadratic if quadratic > f2 else linear
+        local = (linear, guess)
+    return min(lattice.da.getComm().tompi4py().allgather(local))[1]
 
 
 def _negative(min_density: float, location: tuple[float, float, int]) -> str:

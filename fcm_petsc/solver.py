@@ -18,7 +18,7 @@ from petsc4py import PETSc
 
 from . import events
 from .assembly import Discretisation
-from .diagnostics import negative_density, path_end
+from .diagnostics import first_zero, negative_density, path_end
 from .direct import background_grows, direct_failure, switch_to_direct
 from .lattice import Lattice
 from .multigrid import LatticeMultigrid, coarse_lattice, interpolation
@@ -91,29 +91,47 @@ def _continued(path: "PathPoint | None", log) -> "PathPoint | None":
     return None
 
 
+#: Where the loading path's states predict a density to vanish within the next increment,
+#: the increment is cut to this multiple of the distance to it (a little past it, so that
+#: the next converged state is negative rather than one more short of it).
+AIM_PAST_ZERO = 1.1
+
+
 def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStats",
                       log, unphysical: Callable[[PETSc.Vec], str],
                       heading: Callable[[PETSc.Vec, PETSc.Vec, float, float], str],
-                      min_step: float, done: float = 0.0) -> tuple[float, PETSc.Vec] | None:
+                      min_step: float, done: float = 0.0,
+                      vanishing: Callable[[list[PETSc.Vec], list[float]], float] | None = None,
+                      first_step: float | None = None
+                      ) -> tuple[float, PETSc.Vec, float | None] | None:
     """Load continuation: reach the full load through solved fractions of it.
 
     ``start`` is the converged state at the fraction ``done`` (0: the inflow state; at a
     larger fraction it is checked as the steps' states are).  Each
     step starts Newton from the last converged state; a failed step is retried with a
-    quarter of the increment it tried, a successful one doubles it.  ``-fcm_continuation_steps``
-    bounds the number of attempts, ``min_step`` the smallest increment.
+    quarter of the increment it tried, a successful one doubles it, unless
+    ``vanishing(states, fractions)``, from the last two or three converged states, predicts a
+    density to vanish before the next target: then the next target is just past that
+    fraction (:data:`AIM_PAST_ZERO`).  ``-fcm_continuation_steps`` bounds the number of
+    attempts, ``min_step`` the smallest increment.
     A converged fraction whose state is unphysical (``unphysical(X)`` says why) ends it: the
     loading path has left the physical states.  Where it stalls instead,
     ``heading(before, last, f_before, f_last)`` says where the path was going (recorded as
     ``stats.path_end``).  ``X`` ends as the last converged state.
 
-    Returns, when the path ended short of the full load, its converged state before the last
-    one (the last physical one, if the path ended unphysical) with its fraction, for another
-    solve to continue from; None when it reached the full load or has no such state.
+    Returns, when the path ended short of the full load, a converged state on it with its
+    fraction, for another solve to continue from, and the first increment to try from it
+    (None: ``-fcm_continuation_first_step``): the last physical state where the path ended
+    unphysical, with the increment to just past the fraction where its densities were
+    predicted to vanish (at most the one that met the negative state); the state two before
+    its last where it stalled.  None when it reached the full load or has no such state
+    (other than the inflow state).  ``first_step`` overrides the first increment.
     """
     first = done
-    step = float(fcm_option("fcm_continuation_first_step"))
-    last, before, done_before = start.copy(), start.copy(), done
+    step = first_step or float(fcm_option("fcm_continuation_first_step"))
+    zero = np.inf               # the last prediction of where a density vanishes
+    earlier, before, last = start.copy(), start.copy(), start.copy()
+    fractions = [done]          # of the converged states, the last three kept
     stats.unphysical = unphysical(start) if done > 0.0 else ""
     for _ in range(int(fcm_option("fcm_continuation_steps")) if not stats.unphysical else 0):
         target = min(1.0, done + step)
@@ -122,14 +140,20 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
         ok = attempt(target, X)
         stats.continuation.append((target, ok))
         if ok:
-            last.copy(before)
-            done_before, done, step = done, target, 2.0 * step
+            earlier, before, last = before, last, earlier
             X.copy(last)
+            fractions = [*fractions[-2:], target]
+            done, step = target, 2.0 * step
             if done >= 1.0:
                 break
             stats.unphysical = unphysical(X)
             if stats.unphysical:
                 break
+            if vanishing is not None:
+                states = [earlier, before, last][-len(fractions):]
+                zero = vanishing(states, fractions)
+                if done < zero < done + step:
+                    step = AIM_PAST_ZERO * (zero - done)
         else:   # a quarter of the increment tried (less than the step where capped at 1)
             step = 0.25 * (target - done)
             if step < min_step:
@@ -137,11 +161,19 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
     last.copy(X)
     stats.load_reached = done
     if first < done < 1.0 and not stats.unphysical:
-        stats.path_end = heading(before, last, done_before, done)
+        stats.path_end = heading(before, last, fractions[-2], done)
     last.destroy()
-    if 0.0 < done_before < done < 1.0:
-        return done_before, before
-    before.destroy()
+    # a path that stalled is handed on two states back: the last ones lie close to its
+    # fold, which a finer lattice may have at a smaller load
+    back = 2 if not stats.unphysical and len(fractions) == 3 else 1
+    kept, dropped = (earlier, before) if back == 2 else (before, earlier)
+    dropped.destroy()
+    if len(fractions) > back and 0.0 < fractions[-1 - back] and done < 1.0:
+        handed = fractions[-1 - back]
+        hint = (min(AIM_PAST_ZERO * (zero - handed), done - handed) if stats.unphysical
+                and handed < zero else None)
+        return handed, kept, hint
+    kept.destroy()
     return None
 
 
@@ -202,6 +234,7 @@ class PathPoint:
     lattice: Lattice
     load: float
     U: PETSc.Vec
+    first_step: float | None = None   # the increment to try first from it (None: the option's)
 
     def start(self, lattice: Lattice) -> Callable[[Lattice, PETSc.Vec], None]:
         """The initial guess ``start(lattice, X)`` on ``lattice`` (this point's, or the next
@@ -312,16 +345,17 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
             path = _continued(_grid_sequence(problem, lattice, scene_options, log, scheme,
                                              coarser, grid_sequence, on_step,
                                              limiter_spacing), log)
-        initial_load = 1.0
+        initial_load, first_step = 1.0, None
         if path is not None:
-            initial, initial_load = path.start(lattice), path.load
+            initial, initial_load, first_step = path.start(lattice), path.load, path.first_step
             if path.load < 1.0:
                 log(f"load continuation: continuing the failed solve's loading path from its "
                     f"state at {100 * path.load:.3g} % of the load (on the {path.lattice.nz} "
                     f"x {path.lattice.nx} lattice)")
         solution = NewtonSolver(problem, lattice, scheme, options_prefix, log=log,
                                 on_step=on_step,
-                                limiter_spacing=limiter_spacing).solve(initial, initial_load)
+                                limiter_spacing=limiter_spacing).solve(initial, initial_load,
+                                                                       first_step)
         solution.stats.coarser = coarser
         free_dropped_objects(lattice.da.getComm())
         unused = unused_options()
@@ -478,12 +512,13 @@ class NewtonSolver:
         return reason > 0 and (not self.problem.linear or kr > 0)
 
     def solve(self, initial: Callable[[Lattice, PETSc.Vec], None] | None = None,
-              initial_load: float = 1.0) -> Solution:
+              initial_load: float = 1.0, first_step: float | None = None) -> Solution:
         """Newton from ``initial(lattice, X)`` (default: the inflow state) at the full load,
         then load continuation from the inflow state if that fails.  With ``initial_load``
         < 1, ``initial`` is a converged state at that fraction on a loading path a failed
-        solve left: Newton solves there first and load continuation goes on from it (from
-        the inflow state, as above, if that fails).  The SNES and the Jacobian are destroyed
+        solve left: Newton solves there first and load continuation goes on from it, its
+        first increment ``first_step`` if given (from the inflow state, as above, if that
+        fails).  The SNES and the Jacobian are destroyed
         after it, the solution vector goes with the result."""
         t0 = time.perf_counter()
         problem, lattice, stats, X = self.problem, self.lattice, self.stats, self.X
@@ -499,8 +534,12 @@ class NewtonSolver:
         self._started = time.perf_counter()
         continuation = not problem.linear and bool(problem.loads)   # follows a failed solve
         resumed = initial_load < 1.0 and continuation
-        if resumed:
+        max_it = self.snes.getTolerances()[3]
+        continuation_max_it = min(max_it, int(fcm_option("fcm_continuation_newton_steps")))
+        if resumed:   # a continuation step: its Newton steps capped as theirs
+            self.snes.setTolerances(max_it=continuation_max_it)
             resumed = self._first_solve(initial_load, X, continuation)
+            self.snes.setTolerances(max_it=max_it)
             if not resumed:
                 self.log(f"load continuation: Newton failed at {100 * initial_load:.3g} % of "
                          "the load from the path's state: starting from the background")
@@ -510,9 +549,7 @@ class NewtonSolver:
         path = None
         if not converged and continuation:
             # each continuation step starts near its solution: cap its Newton steps
-            max_it = self.snes.getTolerances()[3]
-            self.snes.setTolerances(max_it=min(max_it,
-                                               int(fcm_option("fcm_continuation_newton_steps"))))
+            self.snes.setTolerances(max_it=continuation_max_it)
             def densities(x: PETSc.Vec) -> np.ndarray:
                 return problem.total_density(lattice.owned_array(x))
             path = _continue_in_load(
@@ -521,7 +558,9 @@ class NewtonSolver:
                 lambda a, b, fa, fb: path_end(lattice, densities(a), densities(b), fa, fb),
                 float(fcm_option("fcm_grid_sequence_min_step" if self.grid_sequencing
                                  else "fcm_continuation_min_step")),
-                initial_load if resumed else 0.0)
+                initial_load if resumed else 0.0,
+                lambda xs, fs: first_zero(lattice, [densities(x) for x in xs], fs),
+                first_step if resumed else None)
             converged = stats.load_reached >= 1.0
             self.snes.setTolerances(max_it=max_it)
         start.destroy()

@@ -6,13 +6,17 @@ state beyond it).  Asserted: the fractions tried, where the path ends, and the s
 hands on for another solve to continue from.  The default -fcm_continuation_first_step
 (0.1) applies.
 """
+import numpy as np
 import pytest
 from petsc4py import PETSc
 
+from fcm_petsc.diagnostics import first_zero
+from fcm_petsc.lattice import Lattice
 from fcm_petsc.solver import SolveStats, _continue_in_load
 
 
-def run(fold: float, zero: float, done: float = 0.0, min_step: float = 1e-4):
+def run(fold: float, zero: float, done: float = 0.0, min_step: float = 1e-4,
+        vanishing=None, first_step=None):
     tried: list[float] = []
 
     def attempt(target: float, X: PETSc.Vec) -> bool:
@@ -29,7 +33,8 @@ def run(fold: float, zero: float, done: float = 0.0, min_step: float = 1e-4):
     point = _continue_in_load(
         attempt, start, X, stats, lambda line: None,
         lambda x: "negative" if x.min()[1] < 0.0 else "",
-        lambda a, b, fa, fb: f"heading from {fa:g} to {fb:g}", min_step, done)
+        lambda a, b, fa, fb: f"heading from {fa:g} to {fb:g}", min_step, done, vanishing,
+        first_step)
     return tried, stats, X.max()[1], point
 
 
@@ -38,19 +43,21 @@ def test_a_path_that_turns_negative_hands_on_its_last_physical_state():
     assert tried == pytest.approx([0.1, 0.3, 0.7])
     assert stats.unphysical == "negative" and stats.load_reached == pytest.approx(0.7)
     assert x == pytest.approx(1.0 - 0.7 / 0.5)              # X: the last converged state
-    load, state = point
+    load, state, first_step = point
     assert load == pytest.approx(0.3) and state.max()[1] == pytest.approx(1.0 - 0.3 / 0.5)
+    assert first_step == pytest.approx(0.4)   # no prediction made: the increment that met it
 
 
-def test_a_stalled_path_hands_on_the_state_before_its_last():
+def test_a_stalled_path_hands_on_the_state_two_before_its_last():
     # each failure retries a quarter of the increment it tried, each success doubles it,
     # until the increment would fall below min_step (0.01 after 0.3625 fails)
     tried, stats, x, point = run(fold=0.35, zero=10.0, min_step=0.01)
     assert tried == pytest.approx([0.1, 0.3, 0.7, 0.4, 0.325, 0.375, 0.3375, 0.3625])
     assert stats.load_reached == pytest.approx(0.3375) and not stats.unphysical
     assert stats.path_end == "heading from 0.325 to 0.3375"
-    load, state = point
-    assert load == pytest.approx(0.325) and state.max()[1] == pytest.approx(1 - 0.325 / 10)
+    load, state, first_step = point
+    assert load == pytest.approx(0.3) and state.max()[1] == pytest.approx(1 - 0.3 / 10)
+    assert first_step is None
 
 
 def test_a_failed_step_capped_at_the_full_load_is_not_tried_again():
@@ -72,3 +79,36 @@ def test_a_continued_path_whose_start_is_negative_stops_there():
     assert tried == [] and stats.unphysical == "negative"
     assert stats.load_reached == 0.6 and x == pytest.approx(1.0 - 0.6 / 0.5)
     assert point is None
+
+
+def test_a_density_predicted_to_vanish_sets_the_next_target_just_past_it():
+    # the predictor says the density vanishes at 0.5: from 0.3 the doubled increment (0.4)
+    # would pass it; the next target is 1.1 x the distance, 0.52, where the state is negative
+    tried, stats, _, point = run(fold=1.0, zero=0.5, vanishing=lambda states, f: 0.5)
+    assert tried == pytest.approx([0.1, 0.3, 0.52]) and stats.unphysical == "negative"
+    load, _, first_step = point
+    # the state at 0.3 handed on, with the increment to just past the predicted zero
+    assert load == pytest.approx(0.3) and first_step == pytest.approx(0.22)
+    # a solve that continues from it tries that increment first
+    tried, stats, _, _ = run(fold=1.0, zero=0.5, done=0.3, first_step=first_step)
+    assert tried == pytest.approx([0.52])
+
+
+def test_the_vanishing_density_is_followed_through_a_fold():
+    """Near a fold of the path a density falls like the square root of the distance to it:
+    here λ = 0.6 - (d + 0.2)², so d vanishes at λ = 0.56.  From three states (d = 0.3, 0.2,
+    0.1) the inverse quadratic finds 0.56 (to round-off); the linear continuation from the
+    last two says 0.58.  Every other density stays 1."""
+    lattice = Lattice(4, 5, 0.5, True, PETSc.COMM_WORLD)
+    d = np.array([0.3, 0.2, 0.1])
+    fractions = list(0.6 - (d + 0.2) ** 2)
+    states = []
+    for value in d:
+        P = np.ones(lattice.block.shape + (6,))
+        if lattice.da.getComm().getRank() == 0:
+            P[0, 0, 3] = value
+        states.append(P)
+    assert first_zero(lattice, states, fractions) == pytest.approx(0.56, abs=1e-12)
+    assert first_zero(lattice, states[1:], fractions[1:]) == pytest.approx(0.58, abs=1e-12)
+    assert first_zero(lattice, [states[0]] * 2, [0.1, 0.2]) == np.inf   # nothing falls
+    lattice.destroy()

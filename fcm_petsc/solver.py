@@ -110,7 +110,7 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
     larger fraction it is checked as the steps' states are).  Each
     step starts Newton from the last converged state; a failed step is retried with a
     quarter of the increment it tried, a successful one doubles it, unless
-    ``vanishing(states, fractions)``, from the last two or three converged states, predicts a
+    ``vanishing(states, fractions)``, from the last three converged states, predicts a
     density to vanish before the next target: then the next target is just past that
     fraction (:data:`AIM_PAST_ZERO`).  ``-fcm_continuation_steps`` bounds the number of
     attempts, ``min_step`` the smallest increment.
@@ -130,6 +130,7 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
     first = done
     step = first_step or float(fcm_option("fcm_continuation_first_step"))
     zero = np.inf               # the last prediction of where a density vanishes
+    failed = done > 0.0         # a Newton solve of this path failed (or of the one it continues)
     earlier, before, last = start.copy(), start.copy(), start.copy()
     fractions = [done]          # of the converged states, the last three kept
     stats.unphysical = unphysical(start) if done > 0.0 else ""
@@ -149,12 +150,12 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
             stats.unphysical = unphysical(X)
             if stats.unphysical:
                 break
-            if vanishing is not None:
-                states = [earlier, before, last][-len(fractions):]
-                zero = vanishing(states, fractions)
+            if vanishing is not None and (len(fractions) == 3 or failed and len(fractions) == 2):
+                zero = vanishing([earlier, before, last][-len(fractions):], fractions)
                 if done < zero < done + step:
                     step = AIM_PAST_ZERO * (zero - done)
         else:   # a quarter of the increment tried (less than the step where capped at 1)
+            failed = True
             step = 0.25 * (target - done)
             if step < min_step:
                 break

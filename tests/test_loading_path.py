@@ -82,23 +82,24 @@ def test_a_continued_path_whose_start_is_negative_stops_there():
 
 
 def test_a_density_predicted_to_vanish_sets_the_next_target_just_past_it():
-    # the predictor says the density vanishes at 0.5: from 0.3 the doubled increment (0.4)
-    # would pass it; the next target is 1.1 x the distance, 0.52, where the state is negative
-    tried, stats, _, point = run(fold=1.0, zero=0.5, vanishing=lambda states, f: 0.5)
-    assert tried == pytest.approx([0.1, 0.3, 0.52]) and stats.unphysical == "negative"
+    # the predictor (asked once three states are known) says the density vanishes at 0.6:
+    # from 0.3 the doubled increment (0.4) would pass it; the next target is 1.1 times the
+    # distance, 0.63, where the state is negative
+    tried, stats, _, point = run(fold=1.0, zero=0.6, vanishing=lambda states, f: 0.6)
+    assert tried == pytest.approx([0.1, 0.3, 0.63]) and stats.unphysical == "negative"
     load, _, first_step = point
     # the state at 0.3 handed on, with the increment to just past the predicted zero
-    assert load == pytest.approx(0.3) and first_step == pytest.approx(0.22)
+    assert load == pytest.approx(0.3) and first_step == pytest.approx(0.33)
     # a solve that continues from it tries that increment first
-    tried, stats, _, _ = run(fold=1.0, zero=0.5, done=0.3, first_step=first_step)
-    assert tried == pytest.approx([0.52])
+    tried, stats, _, _ = run(fold=1.0, zero=0.6, done=0.3, first_step=first_step)
+    assert tried == pytest.approx([0.63])
 
 
 def test_the_vanishing_density_is_followed_through_a_fold():
     """Near a fold of the path a density falls like the square root of the distance to it:
     here λ = 0.6 - (d + 0.2)², so d vanishes at λ = 0.56.  From three states (d = 0.3, 0.2,
-    0.1) the inverse quadratic finds 0.56 (to round-off); the linear continuation from the
-    last two says 0.58.  Every other density stays 1."""
+    0.1) the inverse quadratic finds 0.56 (to round-off), where the linear continuation from
+    the last two says 0.58.  Every other density stays 1."""
     lattice = Lattice(4, 5, 0.5, True, PETSc.COMM_WORLD)
     d = np.array([0.3, 0.2, 0.1])
     fractions = list(0.6 - (d + 0.2) ** 2)

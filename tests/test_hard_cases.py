@@ -10,8 +10,8 @@ Measured on 20 x 10 domains at spacing 0.5 (the outcomes, not timings, are asser
   under the load);
 * backgrounds A and B with q = 2 (q > 1) are ill-posed with the traction surface (modes
   that carry no stress grow exponentially with depth; see fcm_petsc.exact): continuation
-  stalls below 1 % of the load, or meets a negative state.  With the inflow surface they
-  are solved.
+  meets a negative state (below 1 % of the load for A).  With the inflow surface they are
+  solved.
 """
 import re
 
@@ -183,12 +183,12 @@ def test_anisotropic_backgrounds_below_one(write_scene, tmp_path, background):
 def test_anisotropic_backgrounds_above_one(write_scene, tmp_path, family):
     bg = f'{{family = "{family}", q = 2.0}}'
     r, a = outcome(write_scene, tmp_path, background=bg, loads=(NORMAL(10.0),), **D)
-    # A: continuation stalls below 1 % of the load; B: it meets a negative incoming chain
-    # at the surface beside the load first
+    # continuation meets a negative incoming chain at the surface: A at the top corner at
+    # 0.243 % of the load (it stalled at 0.234 % before the increments aimed past predicted
+    # zeros), B beside the load at 8.5 %
     stalled = "load continuation stalled" in r.stderr
     negative = "no physical solution on the loading path" in r.stderr
-    assert a is None and (r.returncode, stalled, negative) == (
-        (4, True, False) if family == "A" else (3, False, True)), r.stderr
+    assert a is None and (r.returncode, stalled, negative) == (3, False, True), r.stderr
     r, a = outcome(write_scene, tmp_path, background=bg, surface="inflow",
                    loads=(NORMAL(10.0),), **D)
     assert_physical(r, a)
@@ -201,7 +201,7 @@ def increments(log: str) -> list[float]:
 
 
 A2 = dict(background='{family = "A", q = 2.0}', loads=(NORMAL(10.0),), **D)
-A2_STALL = "load continuation stalled at 0.234 % of the load"
+A2_END = "no physical solution on the loading path: at 0.243 % of the load"
 
 
 def test_a_grid_sequencing_continuation_gives_up_sooner(write_scene, tmp_path):
@@ -209,11 +209,10 @@ def test_a_grid_sequencing_continuation_gives_up_sooner(write_scene, tmp_path):
     (-fcm_continuation_resume 0): on the coarse lattice the trapezoidal rule's path meets a
     negative state and the limited scheme's stalls, its continuation stopping once the
     increment would fall below -fcm_grid_sequence_min_step (0.01); the fine
-    lattice's own continuation goes on down to -fcm_continuation_min_step (1e-4) before it
-    stalls below 1 % of the load (measured: coarse increments down to 0.0125, fine ones to
-    0.0004)."""
+    lattice's own continuation goes on below 0.01 to meet a negative state at 0.243 % of the
+    load (chain 4 at the top corner)."""
     r, _ = outcome(write_scene, tmp_path, "-fcm_continuation_resume", "0", **A2)
-    assert r.returncode == 4 and A2_STALL in r.stderr
+    assert r.returncode == 3 and A2_END in r.stderr
     solves = r.stdout.split("grid sequencing: the coarse solve failed")
     assert len(solves) == 3          # both schemes' coarse solves failed (trapezoidal, limited)
     coarse = increments(solves[0]) + increments(solves[1].split("grid sequencing: solving")[1])
@@ -224,10 +223,10 @@ def test_a_grid_sequencing_continuation_gives_up_sooner(write_scene, tmp_path):
 def test_the_limited_scheme_continues_the_trapezoidal_path(write_scene, tmp_path):
     """Background A with q = 2 with the defaults: the trapezoidal rule's fine path meets a
     negative state at 0.684 % of the load; the limited scheme starts from its last physical
-    state (0.645 %), where Newton fails, and falls back to the background: it stalls where
-    it does when every solve starts from the background (the test above)."""
+    state (0.645 %), where Newton fails, and falls back to the background: it ends where it
+    does when every solve starts from the background (the test above)."""
     r, _ = outcome(write_scene, tmp_path, **A2)
-    assert r.returncode == 4 and A2_STALL in r.stderr
+    assert r.returncode == 3 and A2_END in r.stderr
     assert r.stdout.count("grid sequencing: solving") == 1   # the limited scheme has none
     limited = r.stdout.split("positive scheme: the trapezoidal rule's solve is not the")[1]
     assert ("continuing the failed solve's loading path from its state at 0.645 % of the load "

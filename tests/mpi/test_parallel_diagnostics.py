@@ -5,7 +5,7 @@ import pytest
 
 from collective import MPI_COMM, owned_part, split_lattice
 from fcm_petsc import geometry, model
-from fcm_petsc.diagnostics import NEGATIVE_TOLERANCE, check, path_end
+from fcm_petsc.diagnostics import NEGATIVE_TOLERANCE, check, first_zero, path_end
 
 SHAPES = {"rows": (31, 12), "columns": (9, 41), "both": (20, 20)}
 BACKGROUND = model.family_background("A", 0.5)      # σ_xz,bg ≠ 0: its subtraction shows
@@ -103,3 +103,23 @@ def test_path_end_names_the_density_that_reaches_zero_first(split):
     last[node + (1,)] += 0.5
     text = path_end(L, owned_part(L, before), owned_part(L, last), 0.4, 0.5)
     assert text.startswith("no density falls") and f"chain 1 at x = {x[node]:.4g}" in text
+
+
+def test_first_zero_follows_the_density_that_vanishes_first(split):
+    """Three converged states on a path that folds, λ = 0.6 - (d + 0.2)²: the density at the
+    last rank's node falls 0.3, 0.2, 0.1 (zero at λ = 0.56 by the inverse quadratic, 0.58
+    linearly), one on rank 0 falls more slowly (zero after 0.7 either way): every rank gets
+    0.56, and 0.58 from the last two states."""
+    L = split_lattice(split, SHAPES, spacing=0.5)
+    node = last_ranks_node(L)
+    d = np.array([0.3, 0.2, 0.1])
+    fractions = list(0.6 - (d + 0.2) ** 2)
+    base = np.random.default_rng(6).uniform(0.5, 2.0, (L.nz, L.nx, 6))
+    states = []
+    for i, value in enumerate(d):
+        P = base + 0.01 * i                                 # the rest rises
+        P[node + (2,)] = value
+        P[0, 0, 4] = 1.0 - 0.5 * i * (fractions[1] - fractions[0])
+        states.append(owned_part(L, P))
+    assert first_zero(L, states, fractions) == pytest.approx(0.56, abs=1e-12)
+    assert first_zero(L, states[1:], fractions[1:]) == pytest.approx(0.58, abs=1e-12)

@@ -122,14 +122,13 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
     Returns, when the path ended short of the full load, a converged state on it with its
     fraction, for another solve to continue from, and the first increment to try from it
     (None: ``-fcm_continuation_first_step``): the last physical state where the path ended
-    unphysical, with the increment to just past the fraction where its densities were
-    predicted to vanish (at most the one that met the negative state); the state two before
-    its last where it stalled.  None when it reached the full load or has no such state
+    unphysical, with the increment to just past the fraction where, interpolated between it
+    and the negative state, a density crossed zero; the state two before its last where it
+    stalled.  None when it reached the full load or has no such state
     (other than the inflow state).  ``first_step`` overrides the first increment.
     """
     first = done
     step = first_step or float(fcm_option("fcm_continuation_first_step"))
-    zero = np.inf               # the last prediction of where a density vanishes
     failed = done > 0.0         # a Newton solve of this path failed (or of the one it continues)
     earlier, before, last = start.copy(), start.copy(), start.copy()
     fractions = [done]          # of the converged states, the last three kept
@@ -163,17 +162,21 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
     stats.load_reached = done
     if first < done < 1.0 and not stats.unphysical:
         stats.path_end = heading(before, last, fractions[-2], done)
-    last.destroy()
     # a path that stalled is handed on two states back: the last ones lie close to its
     # fold, which a finer lattice may have at a smaller load
     back = 2 if not stats.unphysical and len(fractions) == 3 else 1
     kept, dropped = (earlier, before) if back == 2 else (before, earlier)
     dropped.destroy()
     if len(fractions) > back and 0.0 < fractions[-1 - back] and done < 1.0:
-        handed = fractions[-1 - back]
-        hint = (min(AIM_PAST_ZERO * (zero - handed), done - handed) if stats.unphysical
-                and handed < zero else None)
+        handed, hint = fractions[-1 - back], None
+        if stats.unphysical and vanishing is not None:
+            # between the last physical state and the negative one: where it crossed zero
+            zero = vanishing([before, last], fractions[-2:])
+            if handed < zero:
+                hint = min(AIM_PAST_ZERO * (zero - handed), done - handed)
+        last.destroy()
         return handed, kept, hint
+    last.destroy()
     kept.destroy()
     return None
 

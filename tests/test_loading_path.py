@@ -45,7 +45,7 @@ def test_a_path_that_turns_negative_hands_on_its_last_physical_state():
     assert x == pytest.approx(1.0 - 0.7 / 0.5)              # X: the last converged state
     load, state, first_step = point
     assert load == pytest.approx(0.3) and state.max()[1] == pytest.approx(1.0 - 0.3 / 0.5)
-    assert first_step == pytest.approx(0.4)   # no prediction made: the increment that met it
+    assert first_step is None                 # no predictor given: the option's
 
 
 def test_a_stalled_path_hands_on_the_state_two_before_its_last():
@@ -88,7 +88,8 @@ def test_a_density_predicted_to_vanish_sets_the_next_target_just_past_it():
     tried, stats, _, point = run(fold=1.0, zero=0.6, vanishing=lambda states, f: 0.6)
     assert tried == pytest.approx([0.1, 0.3, 0.63]) and stats.unphysical == "negative"
     load, _, first_step = point
-    # the state at 0.3 handed on, with the increment to just past the predicted zero
+    # the state at 0.3 handed on, with the increment to just past the zero (here the same
+    # prediction between 0.3 and 0.63)
     assert load == pytest.approx(0.3) and first_step == pytest.approx(0.33)
     # a solve that continues from it tries that increment first
     tried, stats, _, _ = run(fold=1.0, zero=0.6, done=0.3, first_step=first_step)

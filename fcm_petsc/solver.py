@@ -110,9 +110,10 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
     larger fraction it is checked as the steps' states are).  Each
     step starts Newton from the last converged state; a failed step is retried with a
     quarter of the increment it tried, a successful one doubles it, unless
-    ``vanishing(states, fractions)``, from the last three converged states, predicts a
-    density to vanish before the next target: then the next target is just past that
-    fraction (:data:`AIM_PAST_ZERO`).  ``-fcm_continuation_steps`` bounds the number of
+    ``vanishing(states, fractions)``, from the last three converged states (or two, once a
+    solve of this path, or of the one it continues, has failed), predicts a density to
+    vanish before the next target: then the next target is just past that fraction
+    (:data:`AIM_PAST_ZERO`).  ``-fcm_continuation_steps`` bounds the number of
     attempts, ``min_step`` the smallest increment.
     A converged fraction whose state is unphysical (``unphysical(X)`` says why) ends it: the
     loading path has left the physical states.  Where it stalls instead,

@@ -42,7 +42,7 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
                    scheme: str, coarser: list["SolveStats"], levels: int | None,
                    on_step=None, limiter_spacing: float | None = None) -> "PathPoint | None":
     """Grid sequencing: solve on the lattice of spacing 2h first, for the fine solve to start
-    from (:meth:`PathPoint.start` interpolates).
+    from (:meth:`PathPoint.fill` interpolates).
 
     The statistics of the coarse solves (also a failed one) are appended to ``coarser``,
     coarsest first.  They run in the PETSc log stage ``events.GRID_SEQUENCING``.
@@ -241,18 +241,16 @@ class PathPoint:
     U: PETSc.Vec
     first_step: float | None = None   # the increment to try first from it (None: the option's)
 
-    def start(self, lattice: Lattice) -> Callable[[Lattice, PETSc.Vec], None]:
-        """The initial guess ``start(lattice, X)`` on ``lattice`` (this point's, or the next
-        finer one: interpolated), to be called once: it frees ``U``."""
-        def start(lat: Lattice, X: PETSc.Vec) -> None:
-            if self.lattice is lattice:
-                self.U.copy(X)
-            else:
-                P = interpolation(self.lattice, lattice)
-                P.mult(self.U, X)
-                P.destroy()
-            self.U.destroy()
-        return start
+    def fill(self, lattice: Lattice, X: PETSc.Vec) -> None:
+        """Write this state into ``X`` on ``lattice`` (this point's, or the next finer one:
+        interpolated), as an initial guess; used once: it frees ``U``."""
+        if self.lattice is lattice:
+            self.U.copy(X)
+        else:
+            P = interpolation(self.lattice, lattice)
+            P.mult(self.U, X)
+            P.destroy()
+        self.U.destroy()
 
 
 @dataclass
@@ -352,7 +350,7 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
                                              limiter_spacing), log)
         initial_load, first_step = 1.0, None
         if path is not None:
-            initial, initial_load, first_step = path.start(lattice), path.load, path.first_step
+            initial, initial_load, first_step = path.fill, path.load, path.first_step
             if path.load < 1.0:
                 log(f"load continuation: continuing the failed solve's loading path from its "
                     f"state at {100 * path.load:.3g} % of the load (on the {path.lattice.nz} "
@@ -527,10 +525,8 @@ class NewtonSolver:
         after it, the solution vector goes with the result."""
         t0 = time.perf_counter()
         problem, lattice, stats, X = self.problem, self.lattice, self.stats, self.X
-        inflow = X.duplicate()
-        lattice.owned_array(inflow, readonly=False)[...] = problem.inflow_state
         if initial is None:
-            inflow.copy(X)
+            lattice.owned_array(X, readonly=False)[...] = problem.inflow_state
         else:
             initial(lattice, X)
         if problem.linear:
@@ -541,16 +537,17 @@ class NewtonSolver:
         resumed = initial_load < 1.0 and continuation
         max_it = self.snes.getTolerances()[3]
         continuation_max_it = min(max_it, int(fcm_option("fcm_continuation_newton_steps")))
+        start = X.copy()    # where Newton starts again, then where continuation starts
         if resumed:   # a continuation step: its Newton steps capped as theirs
             self.snes.setTolerances(max_it=continuation_max_it)
-            resumed = self._first_solve(initial_load, X, continuation)
+            resumed = self._first_solve(initial_load, X, start, continuation)
             self.snes.setTolerances(max_it=max_it)
             if not resumed:
                 self.log(f"load continuation: Newton failed at {100 * initial_load:.3g} % of "
                          "the load from the path's state: starting from the background")
-                inflow.copy(X)
-        start = X.copy()
-        converged = False if resumed else self._first_solve(1.0, X, continuation)
+                lattice.owned_array(X, readonly=False)[...] = problem.inflow_state
+            X.copy(start)
+        converged = False if resumed else self._first_solve(1.0, X, start, continuation)
         path = None
         if not converged and continuation:
             # each continuation step starts near its solution: cap its Newton steps
@@ -569,7 +566,6 @@ class NewtonSolver:
             converged = stats.load_reached >= 1.0
             self.snes.setTolerances(max_it=max_it)
         start.destroy()
-        inflow.destroy()
         if not converged and stats.direct_fallback:
             stats.direct_fallback = direct_failure(self.ksp) or stats.direct_fallback
         stats.solve_seconds = time.perf_counter() - self._started
@@ -587,11 +583,11 @@ class NewtonSolver:
         point = None if path is None else PathPoint(lattice, *path)
         return Solution(lattice, self.disc, X, stats, point)
 
-    def _first_solve(self, load: float, X: PETSc.Vec, continuation: bool) -> bool:
-        """Newton at ``load`` from ``X``; where the multigrid fails on a linear solve, MUMPS
-        LU takes over and Newton starts again from the same state, unless load continuation
-        follows and this Newton was diverging.  True if it converged."""
-        start = X.copy()
+    def _first_solve(self, load: float, X: PETSc.Vec, start: PETSc.Vec,
+                     continuation: bool) -> bool:
+        """Newton at ``load`` from ``X`` (a copy of it in ``start``); where the multigrid fails
+        on a linear solve, MUMPS LU takes over and Newton starts again from ``start``, unless
+        load continuation follows and this Newton was diverging.  True if it converged."""
         converged = self.attempt(load, X)
         if not converged and self.stats.reason == "DIVERGED_LINEAR_SOLVE" and \
                 self.mg is not None and switch_to_direct(
@@ -602,8 +598,7 @@ class NewtonSolver:
             stats.multigrid += "\n(the multigrid failed: replaced by MUMPS LU)"
             start.copy(X)
             # this solve's residuals (a linear scene's ksponly records none)
-            history = stats.residual_history[stats.residual_solve.index(stats.solves - 1):] \
-                if continuation else []
+            history = self.snes.getConvergenceHistory()[0] if continuation else []
             stats.direct_retry = not continuation or history[-1] <= history[0]
             if stats.direct_retry:
                 converged = self.attempt(load, X)
@@ -612,7 +607,6 @@ class NewtonSolver:
                 self.log(f"direct solve: no second Newton solve at {where}: its residual had "
                          f"grown from {history[0]:.3e} to "
                          f"{history[-1]:.3e} (Newton was diverging); load continuation follows")
-        start.destroy()
         return converged
 
     def _linear_failure(self) -> str:

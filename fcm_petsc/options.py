@@ -80,6 +80,14 @@ PARALLEL_DEFAULTS = {"matptap_via": "allatonce"}
 
 #: Prefix of the options of the grid-sequencing solves' SNES, KSP and PC.
 COARSE_PREFIX = "fcm_coarse_"
+#: A grid-sequencing solve only starts the finer lattice's Newton, so it stops at this relative
+#: residual (or at the fine solve's ``-snes_rtol`` where that is looser) instead of the fine
+#: solve's 1e-10: the residual its interpolated solution leaves on the finer lattice is far
+#: larger (1.4 M-unknown normal-load scene: the spacing-0.125 solve stops at 2.6e-4 of its
+#: first residual, 11.3; its interpolation starts the fine Newton at 0.44 as the solve to
+#: 1e-10 does, and the fine steps reach 7.8e-4, 8.5e-7, 1.0e-11 against 7.9e-4, 8.3e-7,
+#: 1.0e-11).
+COARSE_SNES_RTOL = 1e-3
 
 
 @dataclass(frozen=True)
@@ -237,7 +245,8 @@ def solver_options(scene_options: dict[str, str], linear: bool,
 @contextmanager
 def coarse_options() -> Iterator[None]:
     """Give every solver option ``X`` in the database the default ``fcm_coarse_X`` (where not
-    set) for the grid-sequencing solves; remove these after.
+    set) for the grid-sequencing solves; remove these after.  ``-fcm_coarse_snes_rtol``
+    defaults to :data:`COARSE_SNES_RTOL` instead (or ``-snes_rtol`` where that is looser).
 
     fcm-petsc's own options are left out: they apply to every solve unprefixed, and so do
     those of :data:`PARALLEL_DEFAULTS` (PETSc's matrices read them unprefixed).  Inside a
@@ -245,18 +254,27 @@ def coarse_options() -> Iterator[None]:
     """
     db = _database()
     present = db.getAll()       # (reading them all does not mark them used)
+    own = {"snes_rtol": str(max(COARSE_SNES_RTOL, _number(present.get("snes_rtol"))))}
     inserted = []
-    for name, value in present.items():
+    for name, value in dict(present, **own).items():
         coarse = COARSE_PREFIX + name
         if not name.startswith("fcm_") and name not in PARALLEL_DEFAULTS \
                 and coarse not in present:
-            db.setValue(coarse, value)
+            db.setValue(coarse, own.get(name, value))
             inserted.append(coarse)
     try:
         yield
     finally:
         for name in inserted:
             db.delValue(name)
+
+
+def _number(text: str | None) -> float:
+    """``text`` as a number, 0 where it is absent or no number (PETSc refuses it later)."""
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return 0.0
 
 
 def options_in_force() -> dict[str, str]:
@@ -346,7 +364,9 @@ def markdown() -> str:
         "`-fcm_coarse_snes_max_it 5`, `-fcm_coarse_ksp_rtol 1e-4`, `-fcm_coarse_pc_type lu`,",
         "`-fcm_coarse_mg_levels_ksp_max_it 2`. Each defaults to the fine solve's value of the",
         "unprefixed option (default, scene or command line, as above), so without them every",
-        "level is solved alike; a scene's `[solver]` table may set them too.",
+        "level is solved alike, except `-fcm_coarse_snes_rtol`: a grid-sequencing solve only",
+        f"gives the next lattice its start, so it stops at a relative residual of {COARSE_SNES_RTOL:g}",
+        "(or at `-snes_rtol` where that is looser). A scene's `[solver]` table may set them too.",
         "",
         "## PETSc options set by default",
         "",

@@ -182,6 +182,30 @@ def test_coarse_options_default_to_the_fine_solves():
     assert not free.converged and free.newton_iterations == 1
 
 
+def _stopped_at(stats) -> float:
+    """The relative residual below which a one-solve Newton stopped: between the last two
+    residuals' ratios to the first."""
+    first, *_, before, last = stats.residual_history
+    return before / first, last / first
+
+
+def test_grid_sequencing_solves_stop_at_their_own_relative_residual():
+    default = grid_sequenced({})
+    before, last = _stopped_at(default.coarser[0])
+    assert last <= options.COARSE_SNES_RTOL < before      # the first step below it ends it
+    assert default.residual_history[-1] <= 1e-10 * default.residual_history[0]
+    tight = grid_sequenced({"fcm_coarse_snes_rtol": "1e-10"})
+    assert _stopped_at(tight.coarser[0])[1] <= 1e-10
+    assert tight.coarser[0].newton_iterations > default.coarser[0].newton_iterations
+    # the looser coarse solution starts the fine Newton as well: same steps, first residuals
+    # alike to the coarse solves' difference (both far below it)
+    assert tight.newton_iterations == default.newton_iterations
+    assert default.residual_history[0] == pytest.approx(tight.residual_history[0], rel=1e-2)
+    loose = grid_sequenced({"snes_rtol": "1e-2"})       # a looser fine tolerance is kept
+    before, last = _stopped_at(loose.coarser[0])
+    assert last <= 1e-2 < before
+
+
 def test_grid_sequencing_depth_is_an_argument():
     scene = scene_from_dict({"domain": {"width": 10.0, "depth": 5.0, "spacing": 0.25},
                              "model": {"effects": ["splitting", "merging"]}, "loads": []})

@@ -159,6 +159,10 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
               "coarse-level visits per visit of a level above a Galerkin level when the fine "
               "spacing is at most the rediscretise spacing (2: W-cycle there, 1: V-cycle)",
               choices=(1, 2)),
+    FcmOption("fcm_mg_coarse_lag", int, 3,
+              "rebuild the multigrid's coarse operators at every N-th Newton step of a solve, "
+              "the first included (1: every step); the fine level always has the new Jacobian",
+              minimum=1),
     FcmOption("fcm_grid_sequence", int, 1,
               "grid sequencing: solve on the lattices of spacing 2^N h, ..., 2h first, each "
               "starting the next (0: off)", minimum=0),

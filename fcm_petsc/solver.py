@@ -450,6 +450,7 @@ class NewtonSolver:
                                        float(fcm_option("fcm_mg_rediscretize_spacing")),
                                        int(fcm_option("fcm_mg_galerkin_cycles")))
             self.mg.configure(self.pc)
+            self._coarse_lag = int(fcm_option("fcm_mg_coarse_lag"))
             self.pc.setFromOptions()
             self.stats.multigrid = self.mg.describe()
             window = int(fcm_option("fcm_ksp_stagnation_its"))
@@ -476,10 +477,13 @@ class NewtonSolver:
         self.residual(x, f)
 
     def jacobian(self, snes: PETSc.SNES, x: PETSc.Vec, A: PETSc.Mat, P: PETSc.Mat) -> None:
-        """The Jacobian, then the multigrid's coarse operators at the same state."""
+        """The Jacobian, then, at every ``-fcm_mg_coarse_lag``-th Newton step of a solve (the
+        first included), the multigrid's coarse operators at the same state.  Between, the
+        coarse levels keep their operators and factors (PETSc sets up a level's smoother
+        again only when its matrix changed); the fine level smooths with the new Jacobian."""
         self.stats.jacobian_evaluations += 1
         self.assemble_jacobian(x, P)
-        if self.mg is not None:
+        if self.mg is not None and snes.getIterationNumber() % self._coarse_lag == 0:
             self.mg.update(x, P, self.pc)
 
     def monitor(self, snes: PETSc.SNES, its: int, fnorm: float) -> None:

@@ -6,7 +6,7 @@ import pytest
 from petsc4py import PETSc
 
 from conftest import fcm_run
-from fcm_petsc import events
+from fcm_petsc import events, options
 from fcm_petsc.lattice import Lattice
 from fcm_petsc.problem import Problem
 from fcm_petsc.scene import scene_from_dict
@@ -39,6 +39,7 @@ def test_events_count_the_solves_own_calls_and_the_grid_sequencing_stage():
     gs = events.GRID_SEQUENCING.id
     here0, gs0 = counts(None), counts(gs)
     stats = solve(problem, lattice, {}).stats
+    lag = int(options.FCM_OPTIONS["fcm_mg_coarse_lag"].default)
     here = {k: v - here0[k] for k, v in counts(None).items()}
     coarse = {k: v - gs0[k] for k, v in counts(gs).items()}
     (coarser,) = stats.coarser                      # one grid-sequencing solve on 2h
@@ -46,11 +47,34 @@ def test_events_count_the_solves_own_calls_and_the_grid_sequencing_stage():
         # one assembly of the solve's operator and one coarse update per Jacobian; one
         # hierarchy; a residual per Newton step at least, and the final one after the solve
         assert got["insert"] == got["values"] == s.jacobian_evaluations > 0
-        assert got["mg_update"] == s.jacobian_evaluations and got["mg_setup"] == 1
+        # (one SNES solve each: the coarse operators at its steps 0, lag, 2 lag, ...)
+        assert s.solves == 1 and got["mg_setup"] == 1
+        assert got["mg_update"] == -(-s.jacobian_evaluations // lag)
         assert got["residual"] >= s.newton_iterations + 1
         rediscretised = sum("rediscretised" in line for line in s.multigrid.splitlines())
-        assert got["mg_values"] == rediscretised * s.jacobian_evaluations
+        assert got["mg_values"] == rediscretised * got["mg_update"]
     assert here["mg_values"] > 0                    # the fine hierarchy has such a level
+    lattice.destroy()
+
+
+@pytest.mark.parametrize("lag", [2, 3])
+def test_a_coarse_lag_rebuilds_the_coarse_operators_at_every_lag_th_newton_step(lag):
+    PETSc.Log.begin()
+    problem, lattice = problem_and_lattice()
+    every = solve(problem, lattice, {"fcm_mg_coarse_lag": "1"}, grid_sequence=0)
+    before = counts(None)
+    lagged = solve(problem, lattice, {"fcm_mg_coarse_lag": str(lag)}, grid_sequence=0)
+    got = {k: v - before[k] for k, v in counts(None).items()}
+    steps = lagged.stats.newton_iterations
+    assert steps > lag and lagged.stats.jacobian_evaluations == steps   # one solve
+    assert got["mg_update"] == -(-steps // lag)        # steps 0, lag, 2 lag, ...
+    assert got["values"] == steps                      # the fine Jacobian at every step
+    # the same solution to the solver's tolerance (|F| <= 1e-10 |F0|: differences of that
+    # relative size, times the Jacobian's inverse, well below 1e-8)
+    assert lagged.stats.converged and every.stats.converged
+    diff = lagged.U.copy()
+    diff.axpy(-1.0, every.U)
+    assert diff.norm(PETSc.NormType.INFINITY) <= 1e-8 * every.U.norm(PETSc.NormType.INFINITY)
     lattice.destroy()
 
 

@@ -26,7 +26,7 @@ from .errors import SolveError, UnphysicalPathError
 from .options import (COARSE_PREFIX, coarse_options, fcm_option, options_in_force,
                       solver_options, unused_options)
 from .problem import Problem
-from .stagnation import StagnationTest
+from .stagnation import StagnationTest, finishing_goal
 
 SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
 #: A SNES that stops on a small step (CONVERGED_SNORM_RELATIVE) has converged only if the
@@ -440,6 +440,8 @@ class NewtonSolver:
         self.pc = self.ksp.getPC()
         self.mg = None
         self.stagnation: StagnationTest | None = None
+        self._fnorms: list[float] = []        # this solve's residual norms, step by step
+        self._finish = False
         if self.pc.getType() == PETSc.PC.Type.MG and background_grows(problem) and \
                 switch_to_direct(self.ksp, self.J, "the background does not absorb, which "
                                  "the multigrid cannot handle", log):
@@ -457,6 +459,7 @@ class NewtonSolver:
             if window > 0:
                 self.stagnation = StagnationTest(window)
                 self.ksp.setConvergenceTest(self.stagnation)
+            self._finish = bool(int(fcm_option("fcm_ksp_finish")))
         self.snes.setJacobian(self.jacobian, self.J, self.J)
         self.snes.setConvergenceHistory(length=1000, reset=True)   # each solve its own
         self.snes.setMonitor(self.monitor)
@@ -493,6 +496,12 @@ class NewtonSolver:
         lin = stats.linear_iterations_per_step[-1] if its > 0 else 0
         self.log(f"  step {its:2d}  |F| = {fnorm:.3e}  linear its {lin:3d}  "
                  f"{time.perf_counter() - self._started:7.2f} s")
+        self._fnorms = [fnorm] if its == 0 else self._fnorms + [fnorm]
+        if self.stagnation is not None and self._finish:
+            rtol, atol, _, _ = snes.getTolerances()
+            f = self._fnorms
+            self.stagnation.goal = (finishing_goal(f[0], f[-2], f[-1], rtol, atol)
+                                    if len(f) > 1 else 0.0)
         if self.on_step is not None:
             self.on_step(its, fnorm)
 

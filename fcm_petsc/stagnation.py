@@ -29,6 +29,9 @@ class StagnationTest:
     def __init__(self, window: int):
         self.window = window
         self.stalled = ""
+        #: an absolute residual the solve must reach as well (0: none), for a Newton step
+        #: that can finish the nonlinear solve (:func:`finishing_goal`)
+        self.goal = 0.0
         self._r0 = self._mark = 0.0
 
     def __call__(self, ksp: PETSc.KSP, its: int, rnorm: float) -> int:
@@ -38,7 +41,7 @@ class StagnationTest:
             self.stalled = ""
         if not math.isfinite(rnorm):
             return _REASON.DIVERGED_NANORINF
-        if rnorm <= max(rtol * self._r0, atol):
+        if rnorm <= max(rtol * self._r0, atol) and rnorm <= (self.goal or rnorm):
             return _REASON.CONVERGED_ATOL if rnorm <= atol else _REASON.CONVERGED_RTOL
         if rnorm >= dtol * self._r0 and its > 0:
             return _REASON.DIVERGED_DTOL
@@ -49,3 +52,35 @@ class StagnationTest:
                 return _REASON.DIVERGED_MAX_IT
             self._mark = rnorm
         return _REASON.CONVERGED_ITERATING
+
+
+#: A Newton step is given a finishing goal where its quadratic prediction is at most this
+#: fraction of the nonlinear target; its linear residual must then reach
+#: :data:`FINISH_LINEAR` of the target (the new nonlinear residual is about the sum of the two).
+FINISH_PREDICTED = 0.5
+FINISH_LINEAR = 0.4
+#: ... unless that asks the linear solve for more than this reduction (a multigrid solve
+#: reaches a relative 1e-8 in 5-9 cycles on the scenes measured)
+FINISH_MAX_REDUCTION = 1e8
+
+
+def finishing_goal(first: float, previous: float, last: float, rtol: float,
+                   atol: float) -> float:
+    """The linear residual that lets the next Newton step end the solve, or 0.
+
+    ``first``, ``previous``, ``last``: the nonlinear residual norms at the solve's start and
+    at its last two steps; the solve ends at ``max(atol, rtol · first)``.  Newton converging
+    quadratically, ``|F_k+1| ≈ C |F_k|²`` with ``C`` from the last step, ``last³ /
+    previous²``.  Where that prediction is at most :data:`FINISH_PREDICTED` of the target,
+    the step's linear solve is held to :data:`FINISH_LINEAR` of it: Eisenstat-Walker's
+    tolerance, which knows nothing of the target, left the 5.7 M-unknown scene's third step
+    at 1.27 times it, and a fourth Newton step followed.
+    """
+    target = max(atol, rtol * first)
+    if last <= target or previous <= 0.0:
+        return 0.0
+    predicted = last ** 3 / previous ** 2
+    goal = FINISH_LINEAR * target
+    if predicted > FINISH_PREDICTED * target or goal * FINISH_MAX_REDUCTION < last:
+        return 0.0
+    return goal

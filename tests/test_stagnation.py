@@ -9,6 +9,7 @@ from fcm_petsc import geometry
 from fcm_petsc.lattice import Lattice
 from fcm_petsc.problem import Problem
 from fcm_petsc.solver import SolveError, solve
+from fcm_petsc.stagnation import FINISH_LINEAR, FINISH_PREDICTED, finishing_goal
 
 
 def lattice(width, depth, h):
@@ -42,8 +43,41 @@ def test_converging_solves_are_those_of_petscs_own_test(linearized):
     loads = (SimpleNamespace(x=8.0, force=1.0, angle=90.0, width=1.0),)
     problem = Problem(np.ones(6), 1.0, True, linearized, "traction", loads)
     lat = lattice(16.0, 8.0, 0.25)
-    ours, petscs = (solve(problem, lat, {"fcm_ksp_stagnation_its": w}) for w in ("25", "0"))
+    ours, petscs = (solve(problem, lat, {"fcm_ksp_stagnation_its": w, "fcm_ksp_finish": "0"})
+                    for w in ("25", "0"))
     assert ours.stats.converged and petscs.stats.converged
     assert ours.stats.linear_iterations_per_step == petscs.stats.linear_iterations_per_step
     U, V = (lat.owned_array(s.U) for s in (ours, petscs))
     assert np.array_equal(U, V)      # the same iterations in the same order: bit for bit
+
+
+def test_a_finishing_goal_only_where_the_quadratic_prediction_ends_the_solve():
+    target = 1e-10                      # rtol 1e-10 of a first residual 1
+    # |F| 1e-2 -> 1e-5: C = 0.1, next ~1e-11, below half the target: held to 0.4 of it
+    assert finishing_goal(1.0, 1e-2, 1e-5, 1e-10, 1e-12) == pytest.approx(FINISH_LINEAR * target)
+    # 1e-2 -> 1e-4 (C = 1): next ~1e-8, far above: Eisenstat-Walker alone
+    assert finishing_goal(1.0, 1e-2, 1e-4, 1e-10, 1e-12) == 0.0
+    # at the edge: predicted = FINISH_PREDICTED x target exactly, and just above it
+    last = 1e-5
+    previous = (last ** 3 / (FINISH_PREDICTED * target)) ** 0.5
+    assert finishing_goal(1.0, previous * (1 - 1e-9), last, 1e-10, 1e-12) == 0.0
+    assert finishing_goal(1.0, previous * (1 + 1e-9), last, 1e-10, 1e-12) > 0.0
+    assert finishing_goal(1.0, 1e-2, 1e-11, 1e-10, 1e-12) == 0.0     # already converged
+    # a goal more than 1e8 below the residual is not asked of a linear solve
+    assert finishing_goal(1.0, 1e-12, 1e-1, 1e-10, 1e-12) == 0.0
+    assert finishing_goal(1e-6, 1e-9, 1e-12, 1e-10, 1e-13) == pytest.approx(0.4e-13)  # atol
+
+
+def test_the_finishing_goal_keeps_the_solution_and_never_adds_newton_steps():
+    """Nonlinear normal-load scenes: with the goal the same solution (both to the solver's
+    tolerance) in no more Newton steps."""
+    loads = (SimpleNamespace(x=8.0, force=3.0, angle=70.0, width=1.0),)
+    problem = Problem(np.ones(6), 1.0, True, False, "traction", loads)
+    for h in (0.25, 0.125):
+        lat = lattice(16.0, 8.0, h)
+        on, off = (solve(problem, lat, {"fcm_ksp_finish": f}) for f in ("1", "0"))
+        assert on.stats.converged and off.stats.converged
+        assert on.stats.newton_iterations <= off.stats.newton_iterations
+        U, V = (lat.owned_array(s.U) for s in (on, off))
+        # both within rtol 1e-10 of the residual: densities ~1 agree far below 1e-7
+        assert np.max(np.abs(U - V)) < 1e-7

@@ -496,7 +496,9 @@ class NewtonSolver:
         lin = stats.linear_iterations_per_step[-1] if its > 0 else 0
         self.log(f"  step {its:2d}  |F| = {fnorm:.3e}  linear its {lin:3d}  "
                  f"{time.perf_counter() - self._started:7.2f} s")
-        self._fnorms = [fnorm] if its == 0 else self._fnorms + [fnorm]
+        if its == 0:
+            self._fnorms = []
+        self._fnorms.append(fnorm)
         if self.stagnation is not None and self._finish:
             rtol, atol, _, _ = snes.getTolerances()
             f = self._fnorms

@@ -12,6 +12,11 @@ log of the MUMPS fallback gives the rule's numbers).  The converging solves meas
 well inside the rule: the slowest, 45 iterations to a relative 1e-2 on a wandering Newton
 path (the spacing-1 lattice of a 400 x 100 layer), had fallen to 0.23 of its start at 25,
 while the failed one after it stood at 0.93.
+
+The same test holds a Newton step that can end the nonlinear solve to the linear residual
+that lets it (:func:`finishing_goal`, ``-fcm_ksp_finish``): Eisenstat-Walker's tolerance
+alone can leave such a step just above the nonlinear target, and one more Newton step
+follows.
 """
 from __future__ import annotations
 

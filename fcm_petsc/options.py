@@ -268,7 +268,7 @@ def coarse_options() -> Iterator[None]:
         coarse = COARSE_PREFIX + name
         if not name.startswith("fcm_") and name not in PARALLEL_DEFAULTS \
                 and coarse not in present:
-            db.setValue(coarse, own.get(name, value))
+            db.setValue(coarse, value)
             inserted.append(coarse)
     try:
         yield

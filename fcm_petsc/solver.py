@@ -440,7 +440,6 @@ class NewtonSolver:
         self.pc = self.ksp.getPC()
         self.mg = None
         self.stagnation: StagnationTest | None = None
-        self._fnorms: list[float] = []        # this solve's residual norms, step by step
         self._finish = False
         if self.pc.getType() == PETSc.PC.Type.MG and background_grows(problem) and \
                 switch_to_direct(self.ksp, self.J, "the background does not absorb, which "
@@ -456,10 +455,10 @@ class NewtonSolver:
             self.pc.setFromOptions()
             self.stats.multigrid = self.mg.describe()
             window = int(fcm_option("fcm_ksp_stagnation_its"))
-            if window > 0:
+            self._finish = bool(int(fcm_option("fcm_ksp_finish")))
+            if window > 0 or self._finish:
                 self.stagnation = StagnationTest(window)
                 self.ksp.setConvergenceTest(self.stagnation)
-            self._finish = bool(int(fcm_option("fcm_ksp_finish")))
         self.snes.setJacobian(self.jacobian, self.J, self.J)
         self.snes.setConvergenceHistory(length=1000, reset=True)   # each solve its own
         self.snes.setMonitor(self.monitor)
@@ -496,12 +495,10 @@ class NewtonSolver:
         lin = stats.linear_iterations_per_step[-1] if its > 0 else 0
         self.log(f"  step {its:2d}  |F| = {fnorm:.3e}  linear its {lin:3d}  "
                  f"{time.perf_counter() - self._started:7.2f} s")
-        if its == 0:
-            self._fnorms = []
-        self._fnorms.append(fnorm)
-        if self.stagnation is not None and self._finish:
+        if self._finish:
             rtol, atol, _, _ = snes.getTolerances()
-            f = self._fnorms
+            # this solve's residual norms up to this step's (none for a linear scene's ksponly)
+            f = snes.getConvergenceHistory()[0]
             self.stagnation.goal = (finishing_goal(f[0], f[-2], f[-1], rtol, atol)
                                     if len(f) > 1 else 0.0)
         if self.on_step is not None:

@@ -28,8 +28,9 @@ _REASON = PETSc.KSP.ConvergedReason
 
 
 class StagnationTest:
-    """Callable for ``KSP.setConvergenceTest`` (``window`` > 0 iterations); ``stalled`` says
-    why the last solve stopped early ("" if it did not)."""
+    """Callable for ``KSP.setConvergenceTest`` (the stagnation rule every ``window``
+    iterations, none for 0); ``stalled`` says why the last solve stopped early ("" if it did
+    not)."""
 
     def __init__(self, window: int):
         self.window = window
@@ -50,7 +51,7 @@ class StagnationTest:
             return _REASON.CONVERGED_ATOL if rnorm <= atol else _REASON.CONVERGED_RTOL
         if rnorm >= dtol * self._r0 and its > 0:
             return _REASON.DIVERGED_DTOL
-        if its > 0 and its % self.window == 0:
+        if self.window > 0 and its > 0 and its % self.window == 0:
             if rnorm > 0.5 * self._mark:
                 self.stalled = (f"its residual fell from {self._mark:.3e} to {rnorm:.3e} "
                                 f"in iterations {its - self.window}-{its}, less than half")

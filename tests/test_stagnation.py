@@ -5,11 +5,12 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fcm_petsc import geometry
+from fcm_petsc import geometry, solver
 from fcm_petsc.lattice import Lattice
 from fcm_petsc.problem import Problem
 from fcm_petsc.solver import SolveError, solve
-from fcm_petsc.stagnation import FINISH_LINEAR, FINISH_PREDICTED, finishing_goal
+from fcm_petsc.stagnation import (FINISH_LINEAR, FINISH_PREDICTED, StagnationTest,
+                                  finishing_goal)
 
 
 def lattice(width, depth, h):
@@ -68,14 +69,41 @@ def test_a_finishing_goal_only_where_the_quadratic_prediction_ends_the_solve():
     assert finishing_goal(1e-6, 1e-9, 1e-12, 1e-10, 1e-13) == pytest.approx(0.4e-13)  # atol
 
 
-def test_the_finishing_goal_keeps_the_solution_and_never_adds_newton_steps():
+class _Tolerances:
+    """What the KSP test reads of a KSP: rtol, atol, dtol, max_it."""
+    def getTolerances(self):
+        return 1e-2, 1e-50, 1e5, 200
+
+
+@pytest.mark.parametrize("window", [25, 0])
+def test_a_goal_holds_a_linear_solve_that_met_its_tolerance(window):
+    test = StagnationTest(window)
+    ksp = _Tolerances()
+    assert test(ksp, 0, 1.0) == PETSc.KSP.ConvergedReason.CONVERGED_ITERATING
+    assert test(ksp, 1, 5e-3) == PETSc.KSP.ConvergedReason.CONVERGED_RTOL   # rtol 1e-2 met
+    test.goal = 1e-4
+    assert test(ksp, 0, 1.0) == PETSc.KSP.ConvergedReason.CONVERGED_ITERATING
+    assert test(ksp, 1, 5e-3) == PETSc.KSP.ConvergedReason.CONVERGED_ITERATING  # held
+    assert test(ksp, 2, 5e-5) == PETSc.KSP.ConvergedReason.CONVERGED_RTOL
+
+
+def test_the_finishing_goal_keeps_the_solution_and_never_adds_newton_steps(monkeypatch):
     """Nonlinear normal-load scenes: with the goal the same solution (both to the solver's
-    tolerance) in no more Newton steps."""
+    tolerance) in no more Newton steps; the goal is set at some step of each."""
     loads = (SimpleNamespace(x=8.0, force=3.0, angle=70.0, width=1.0),)
     problem = Problem(np.ones(6), 1.0, True, False, "traction", loads)
+    goals = []
+
+    def recorded(*args):
+        goals.append(finishing_goal(*args))
+        return goals[-1]
+    monkeypatch.setattr(solver, "finishing_goal", recorded)
     for h in (0.25, 0.125):
         lat = lattice(16.0, 8.0, h)
-        on, off = (solve(problem, lat, {"fcm_ksp_finish": f}) for f in ("1", "0"))
+        goals.clear()
+        on = solve(problem, lat, {"fcm_ksp_finish": "1"})
+        assert any(goals)
+        off = solve(problem, lat, {"fcm_ksp_finish": "0"})
         assert on.stats.converged and off.stats.converged
         assert on.stats.newton_iterations <= off.stats.newton_iterations
         U, V = (lat.owned_array(s.U) for s in (on, off))

@@ -186,9 +186,9 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
     FcmOption("fcm_continuation_newton_steps", int, 20,
               "most Newton steps of one load-continuation solve", minimum=1),
     FcmOption("fcm_ksp_finish", int, 1,
-              "hold the linear solve of a Newton step predicted (quadratically) to end the "
-              "solve to the residual that ends it (0: the Eisenstat-Walker tolerance alone; "
-              "multigrid only)", choices=(0, 1)),
+              "end the linear solve of a Newton step predicted (quadratically) to end the "
+              "solve at the residual that ends it, neither sooner nor later (0: the "
+              "Eisenstat-Walker tolerance alone; multigrid only)", choices=(0, 1)),
     FcmOption("fcm_ksp_stagnation_its", int, 25,
               "stop a linear solve (as failed) whose residual did not halve in the last this "
               "many iterations (0: off, PETSc's tolerances and -ksp_max_it alone)", minimum=0),

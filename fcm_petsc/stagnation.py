@@ -13,10 +13,11 @@ well inside the rule: the slowest, 45 iterations to a relative 1e-2 on a wanderi
 path (the spacing-1 lattice of a 400 x 100 layer), had fallen to 0.23 of its start at 25,
 while the failed one after it stood at 0.93.
 
-The same test holds a Newton step that can end the nonlinear solve to the linear residual
-that lets it (:func:`finishing_goal`, ``-fcm_ksp_finish``): Eisenstat-Walker's tolerance
-alone can leave such a step just above the nonlinear target, and one more Newton step
-follows.
+The same test ends the linear solve of a Newton step that can end the nonlinear solve at the
+linear residual that lets it (:func:`finishing_goal`, ``-fcm_ksp_finish``), neither sooner nor
+later: Eisenstat-Walker's tolerance, which knows nothing of the nonlinear target, can leave
+such a step just above it (one more Newton step follows) or far below it (depth 200's last
+Newton step: 16 iterations to 4e-13 where 1e-10 ended the solve).
 """
 from __future__ import annotations
 
@@ -35,8 +36,9 @@ class StagnationTest:
     def __init__(self, window: int):
         self.window = window
         self.stalled = ""
-        #: an absolute residual the solve must reach as well (0: none), for a Newton step
-        #: that can finish the nonlinear solve (:func:`finishing_goal`)
+        #: the absolute residual at which the solve ends, instead of the relative and
+        #: absolute tolerances (0: none), for a Newton step that can finish the nonlinear
+        #: solve (:func:`finishing_goal`)
         self.goal = 0.0
         self._r0 = self._mark = 0.0
 
@@ -47,7 +49,7 @@ class StagnationTest:
             self.stalled = ""
         if not math.isfinite(rnorm):
             return _REASON.DIVERGED_NANORINF
-        if rnorm <= max(rtol * self._r0, atol) and rnorm <= (self.goal or rnorm):
+        if rnorm <= max(self.goal or rtol * self._r0, atol):
             return _REASON.CONVERGED_ATOL if rnorm <= atol else _REASON.CONVERGED_RTOL
         if rnorm >= dtol * self._r0 and its > 0:
             return _REASON.DIVERGED_DTOL
@@ -78,9 +80,10 @@ def finishing_goal(first: float, previous: float, last: float, rtol: float,
     at its last two steps; the solve ends at ``max(atol, rtol · first)``.  Newton converging
     quadratically, ``|F_k+1| ≈ C |F_k|²`` with ``C`` from the last step, ``last³ /
     previous²``.  Where that prediction is at most :data:`FINISH_PREDICTED` of the target,
-    the step's linear solve is held to :data:`FINISH_LINEAR` of it: Eisenstat-Walker's
+    the step's linear solve ends at :data:`FINISH_LINEAR` of it: Eisenstat-Walker's
     tolerance, which knows nothing of the target, left the 5.7 M-unknown scene's third step
-    at 1.27 times it, and a fourth Newton step followed.
+    at 1.27 times it, and a fourth Newton step followed; depth 200's fifth it took 16
+    iterations to 4e-13 of a 2.5e-10 target.
     """
     target = max(atol, rtol * first)
     if last <= target or previous <= 0.0:

@@ -71,20 +71,25 @@ def test_a_finishing_goal_only_where_the_quadratic_prediction_ends_the_solve():
 
 class _Tolerances:
     """What the KSP test reads of a KSP: rtol, atol, dtol, max_it."""
+    def __init__(self, rtol: float):
+        self.rtol = rtol
+
     def getTolerances(self):
-        return 1e-2, 1e-50, 1e5, 200
+        return self.rtol, 1e-50, 1e5, 200
 
 
 @pytest.mark.parametrize("window", [25, 0])
-def test_a_goal_holds_a_linear_solve_that_met_its_tolerance(window):
+def test_a_goal_ends_a_linear_solve_at_it_neither_sooner_nor_later(window):
+    reason = PETSc.KSP.ConvergedReason
     test = StagnationTest(window)
-    ksp = _Tolerances()
-    assert test(ksp, 0, 1.0) == PETSc.KSP.ConvergedReason.CONVERGED_ITERATING
-    assert test(ksp, 1, 5e-3) == PETSc.KSP.ConvergedReason.CONVERGED_RTOL   # rtol 1e-2 met
+    loose, tight = _Tolerances(1e-2), _Tolerances(1e-8)
+    assert test(loose, 0, 1.0) == reason.CONVERGED_ITERATING
+    assert test(loose, 1, 5e-3) == reason.CONVERGED_RTOL      # rtol 1e-2 met
     test.goal = 1e-4
-    assert test(ksp, 0, 1.0) == PETSc.KSP.ConvergedReason.CONVERGED_ITERATING
-    assert test(ksp, 1, 5e-3) == PETSc.KSP.ConvergedReason.CONVERGED_ITERATING  # held
-    assert test(ksp, 2, 5e-5) == PETSc.KSP.ConvergedReason.CONVERGED_RTOL
+    for ksp in (loose, tight):
+        assert test(ksp, 0, 1.0) == reason.CONVERGED_ITERATING
+        assert test(ksp, 1, 5e-3) == reason.CONVERGED_ITERATING   # held past a loose rtol
+        assert test(ksp, 2, 5e-5) == reason.CONVERGED_RTOL        # ended before a tight one
 
 
 def test_the_finishing_goal_keeps_the_solution_and_never_adds_newton_steps(monkeypatch):

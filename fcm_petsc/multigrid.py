@@ -55,18 +55,29 @@ from .model import NDIR
 from .options import GALERKIN_SMOOTHER_PREFIX
 
 
-def coarse_lattice(fine: Lattice, min_owned: int = 3) -> Lattice | None:
-    """The lattice of spacing ``2h`` covering ``fine``, or None where it cannot coarsen."""
-    if fine.periodic:
-        if fine.nx % 2:
+def coarse_shape(nz: int, nx: int, periodic: bool) -> tuple[int, int] | None:
+    """Rows and columns of the lattice of spacing ``2h`` covering an ``nz`` x ``nx`` one, or
+    None where it cannot coarsen (an odd periodic width, or too few nodes left)."""
+    if periodic:
+        if nx % 2:
             return None
-        nx = fine.nx // 2
+        nx = nx // 2
     else:
-        nx = fine.nx // 2 + 1          # ceil((nx - 1)/2) + 1
-    nz = fine.nz // 2 + 1
+        nx = nx // 2 + 1               # ceil((nx - 1)/2) + 1
+    nz = nz // 2 + 1
+    return None if nx < 4 or nz < 3 else (nz, nx)
+
+
+def coarse_lattice(fine: Lattice, min_owned: int = 3) -> Lattice | None:
+    """The lattice of spacing ``2h`` covering ``fine``, or None where it cannot coarsen
+    (:func:`coarse_shape`, or fewer than ``min_owned`` rows or columns left on a rank)."""
+    shape = coarse_shape(fine.nz, fine.nx, fine.periodic)
+    if shape is None:
+        return None
+    nz, nx = shape
     lx, ly = fine.ownership_ranges()
     lxc, lyc = _coarse_counts(lx, nx), _coarse_counts(ly, nz)
-    if min(lxc) < min_owned or min(lyc) < min_owned or nx < 4 or nz < 3:
+    if min(lxc) < min_owned or min(lyc) < min_owned:
         return None
     return Lattice(nz, nx, 2.0 * fine.h, fine.periodic, fine.da.getComm(), (lxc, lyc),
                    side_walls=fine.side_walls, bottom_wall=fine.bottom_wall)

@@ -165,7 +165,14 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
               minimum=1),
     FcmOption("fcm_grid_sequence", int, 1,
               "grid sequencing: solve on the lattices of spacing 2^N h, ..., 2h first, each "
-              "starting the next (0: off)", minimum=0),
+              "starting the next, N at least this (0: off)", minimum=0),
+    FcmOption("fcm_grid_sequence_nodes", int, 25000,
+              "grid sequencing goes on to coarser lattices, beyond -fcm_grid_sequence, while "
+              "the coarsest has more than this many nodes (0: exactly -fcm_grid_sequence)",
+              minimum=0),
+    FcmOption("fcm_grid_sequence_max_spacing", float, 2.0,
+              "... and while the next coarser lattice's spacing (in λ) is at most this",
+              minimum=0.0, open_minimum=True),
     FcmOption("fcm_continuation_first_step", float, 0.1,
               "first load fraction tried when Newton fails at the full load",
               minimum=0.0, maximum=1.0, open_minimum=True),

@@ -21,7 +21,7 @@ from .assembly import Discretisation
 from .diagnostics import first_zero, negative_density, path_end
 from .direct import background_grows, direct_failure, switch_to_direct
 from .lattice import Lattice
-from .multigrid import LatticeMultigrid, coarse_lattice, interpolation
+from .multigrid import LatticeMultigrid, coarse_lattice, coarse_shape, interpolation
 from .errors import SolveError, UnphysicalPathError
 from .options import (COARSE_PREFIX, coarse_options, fcm_option, options_in_force,
                       solver_options, unused_options)
@@ -38,6 +38,34 @@ SNORM_RESIDUAL_FLOOR = 1e-9
 KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isupper()}
 
 
+def grid_sequence_levels(lattice: Lattice) -> int:
+    """How many grid-sequencing lattices to solve on below ``lattice``: ``-fcm_grid_sequence``
+    (0: none), and more while the coarsest of them has more than ``-fcm_grid_sequence_nodes``
+    nodes (0: no more) and the next one would have a spacing of at most
+    ``-fcm_grid_sequence_max_spacing``, as far as the lattice coarsens.
+
+    Newton from the background takes its damped steps on the coarsest lattice, and on deep
+    domains they are many (depth 160, spacing 0.25: 13 on the spacing-0.5 lattice, 60 % of the
+    run; down to spacing 2, 94 x 161 nodes: 10 steps there and 26 % of a run 43 % shorter).
+    A node count, because on a small domain a lattice coarser than the load needs more of them
+    (force 3 on 60 x 15 at spacing 0.5 started on spacing 2: 487 Newton steps against 150);
+    a spacing, because one too coarse for the chains' mean free path does not give a start
+    (depth 200 from spacing 4: the background's Newton diverged there, 134 steps in all
+    against 22 from spacing 2).
+    """
+    levels = int(fcm_option("fcm_grid_sequence"))
+    most = int(fcm_option("fcm_grid_sequence_nodes"))
+    widest = float(fcm_option("fcm_grid_sequence_max_spacing"))
+    if levels == 0:
+        return 0
+    shape, count = (lattice.nz, lattice.nx), 0
+    while shape is not None and (count < levels or (
+            most and shape[0] * shape[1] > most and lattice.h * 2 ** (count + 1) <= widest)):
+        shape = coarse_shape(*shape, lattice.periodic)
+        count += shape is not None
+    return max(count, levels)
+
+
 def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, str], log,
                    scheme: str, coarser: list["SolveStats"], levels: int | None,
                    on_step=None, limiter_spacing: float | None = None) -> "PathPoint | None":
@@ -47,8 +75,8 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
     The statistics of the coarse solves (also a failed one) are appended to ``coarser``,
     coarsest first.  They run in the PETSc log stage ``events.GRID_SEQUENCING``.
 
-    ``levels`` (default ``-fcm_grid_sequence``, 1) nests this that many times; 0 switches it
-    off.  Newton on the fine lattice then starts close to its solution, which on deep domains
+    ``levels`` (default :func:`grid_sequence_levels`) nests this that many times; 0 switches
+    it off.  Newton on the fine lattice then starts close to its solution, which on deep domains
     saves most of the damped steps from the background.  The coarse solves read their
     SNES/KSP/PC options with the prefix ``fcm_coarse_`` (defaults: the fine solve's).
     The coarse solves keep the fine lattice's ``limiter_spacing`` (default ``lattice.h``).
@@ -58,7 +86,7 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
     solve starts from the inflow state); None too without a coarse lattice.
     """
     if levels is None:
-        levels = int(fcm_option("fcm_grid_sequence"))
+        levels = grid_sequence_levels(lattice)
     coarse = coarse_lattice(lattice) if levels > 0 else None
     if coarse is None:
         return None

@@ -11,7 +11,7 @@ from fcm_petsc.lattice import Lattice
 from fcm_petsc.options import FCM_OPTIONS, fcm_option
 from fcm_petsc.problem import Problem
 from fcm_petsc.scene import SceneError, parse_scene, scene_from_dict
-from fcm_petsc.solver import solve
+from fcm_petsc.solver import grid_sequence_levels, solve
 
 
 @pytest.mark.parametrize("name, text, allowed", [
@@ -160,6 +160,41 @@ def test_coarse_snes_option_changes_the_coarse_solve_only():
     assert coarse.newton_iterations == 1 and coarse.reason == "DIVERGED_MAX_IT"
     # the fine solve starts from the background (the coarse one failed) with its own options
     assert capped.converged and capped.newton_iterations == background.newton_iterations > 1
+
+
+@pytest.mark.parametrize("values, levels", [
+    ({}, 1),                                                   # 13 x 21 is small enough
+    ({"fcm_grid_sequence_nodes": "273"}, 1),                   # 13 x 21 = 273 nodes: at most
+    ({"fcm_grid_sequence_nodes": "272"}, 2),                   # ... then 7 x 11
+    ({"fcm_grid_sequence_nodes": "50"}, 3),                    # 7 x 11 = 77, 4 x 6 = 24
+    ({"fcm_grid_sequence_nodes": "1"}, 4),                     # down to 3 x 4, the coarsest
+    ({"fcm_grid_sequence_nodes": "1", "fcm_grid_sequence_max_spacing": "1.99"}, 3),
+    ({"fcm_grid_sequence_nodes": "1", "fcm_grid_sequence_max_spacing": "0.5"}, 2),
+    ({"fcm_grid_sequence_nodes": "1", "fcm_grid_sequence_max_spacing": "0.1"}, 1),
+    ({"fcm_grid_sequence_nodes": "1", "fcm_grid_sequence": "6"}, 6),   # the nesting stops
+    ({"fcm_grid_sequence_nodes": "0", "fcm_grid_sequence": "2"}, 2),
+    ({"fcm_grid_sequence_nodes": "1", "fcm_grid_sequence": "0"}, 0),   # 0 is off
+])
+def test_grid_sequencing_goes_down_to_a_lattice_of_at_most_the_node_count(values, levels):
+    """A 24 x 41 lattice at spacing 0.125: its grid-sequencing lattices have spacings 0.25,
+    0.5, 1, 2 (13 x 21, 7 x 11, 4 x 6, 3 x 4 nodes)."""
+    db = PETSc.Options()
+    for name, value in values.items():
+        db.setValue(name, value)
+    try:
+        lattice = Lattice(24, 41, 0.125, False, PETSc.COMM_WORLD)
+        assert grid_sequence_levels(lattice) == levels
+    finally:
+        for name in values:
+            db.delValue(name)
+
+
+def test_grid_sequencing_to_a_node_count_solves_on_each_lattice_coarsest_first():
+    stats = grid_sequenced({"fcm_grid_sequence_nodes": "50"})
+    assert stats.converged
+    # 4 x 6, 7 x 11 and 13 x 21 nodes, six unknowns each, coarsest first
+    assert [c.unknowns for c in stats.coarser] == [6 * 24, 6 * 77, 6 * 273]
+    assert all(c.converged for c in stats.coarser)
 
 
 def test_coarse_ksp_and_pc_options_change_the_coarse_solve_only():

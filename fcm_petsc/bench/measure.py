@@ -331,7 +331,7 @@ def breakdown(r: dict) -> dict:
     ``t_outside``: wall time outside every ``SNESSolve`` (the solver builds lattices,
     discretisations, the multigrid hierarchy and, with grid sequencing, interpolates the
     coarse solution: Python and numpy with PETSc object creation).  Inside ``SNESSolve``
-    (all solves of the run: grid sequencing solves on the 2h lattice first) the disjoint
+    (all solves of the run: the grid-sequencing solves on coarser lattices first) the disjoint
     parts measured so with PETSc 3.18 (the preconditioner set-up is logged outside
     ``KSPSolve``): function evaluations (the residual callback, line search included),
     Jacobian evaluations (the Jacobian callback, with the multigrid's coarse operators),

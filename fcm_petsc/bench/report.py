@@ -96,7 +96,7 @@ def _maximum(t: Target, rows: list[dict]) -> Measured | None:
     if not rows:
         return None
     vals = [r[t.column] for r in rows]
-    return Measured(max(vals), f"whole solve (2h grid-sequencing solve included): "
+    return Measured(max(vals), f"whole solve (grid-sequencing solves included): "
                                f"{_fmt_list(vals)} (max {num(max(vals))}); fine Newton only: "
                                f"{_fmt_list([r.get(t.column + '_fine') for r in rows])}")
 

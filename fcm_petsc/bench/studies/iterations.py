@@ -16,9 +16,9 @@ search, Eisenstat-Walker); `linear-1e-8` = the linearised scene (the Jacobian at
 background, Newton's first operator), one FGMRES solve to a true relative residual of 1e-8; \
 `newton-1e-8` = Newton with `-snes_ksp_ew false -ksp_rtol 1e-8`; `-v` = the same with \
 `-fcm_mg_galerkin_cycles 1` (V-cycles instead of the default W-cycle below the rediscretised \
-levels). The default solver solves on the 2h lattice first (grid sequencing, \
-`-fcm_grid_sequence 1`): 'fine' columns count the fine-lattice Newton, 'all levels' the 2h \
-solve too (`SolveStats.levels`). 'per step' = fine linear iterations / fine Newton steps; \
+levels). The default solver solves on coarser lattices first (grid sequencing: \
+`-fcm_grid_sequence`, `-fcm_grid_sequence_nodes`): 'fine' columns count the fine-lattice Newton, \
+'all levels' the coarser solves too (`SolveStats.levels`). 'per step' = fine linear iterations / fine Newton steps; \
 'growth' = the per-step mean over that of the previous (coarser or shallower) row of the mode; \
 'whole solve / linear solve' = linear iterations of the default nonlinear solve (all levels) \
 over those of the one linear solve ('fine level' counts the fine Newton only).

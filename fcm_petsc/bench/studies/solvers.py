@@ -13,7 +13,7 @@ from .context import MEMORY_SHARE, Bench, predicted_skip, repeat_runs, skipped_r
 NOTE = """\
 Both scenes at spacings {spacings} ({ranks} rank(s)). Each solver's options are added to the \
 defaults (FGMRES, Newton with l2 line search and Eisenstat-Walker, `ksp_max_it` 200: one failed \
-linear solve ends Newton). The nonlinear scene is solved on the 2h lattice first (grid \
+linear solve ends Newton). The nonlinear scene is solved on coarser lattices first (grid \
 sequencing), counted in '(all levels)'; 'set-up' and 'fine solve' split the fine-lattice solve, \
 'wall' is the whole `solve()`:
 

@@ -171,7 +171,8 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
               "the coarsest has more than this many nodes (0: exactly -fcm_grid_sequence)",
               minimum=0),
     FcmOption("fcm_grid_sequence_max_spacing", float, 2.0,
-              "... and while the next coarser lattice's spacing (in λ) is at most this",
+              "grid sequencing goes on beyond -fcm_grid_sequence (-fcm_grid_sequence_nodes) "
+              "only to lattices of at most this spacing (in λ)",
               minimum=0.0, open_minimum=True),
     FcmOption("fcm_continuation_first_step", float, 0.1,
               "first load fraction tried when Newton fails at the full load",

@@ -45,6 +45,8 @@ their own diagonal, and no active fine node interpolates from an inactive coarse
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from petsc4py import PETSc
 
@@ -160,8 +162,13 @@ class LatticeMultigrid:
 
     @events.timed(events.MG_SETUP)
     def __init__(self, fine: Discretisation, max_levels: int, coarse_nodes: int,
-                 rediscretize_spacing: float, galerkin_cycles: int):
+                 rediscretize_spacing: float, galerkin_cycles: int,
+                 below: "KeptHierarchy | None" = None):
         self.galerkin_cycles = galerkin_cycles
+        self._limits = (max_levels, coarse_nodes, rediscretize_spacing)
+        if below is not None:
+            self._adopt(fine, below, rediscretize_spacing)
+            return
         self.levels = [fine]
         while len(self.levels) < max_levels:
             lat = self.levels[0].lattice
@@ -208,6 +215,45 @@ class LatticeMultigrid:
         self._products: list[PETSc.Mat | None] = [None] * n
         self._states = [d.lattice.da.createGlobalVec() for d in self.levels]
         self._locals = [d.lattice.da.createLocalVec() for d in self.levels]
+
+    def keep(self, J: PETSc.Mat) -> "KeptHierarchy | None":
+        """This hierarchy and its fine Jacobian ``J``, for the multigrid of the lattice of
+        half the spacing to take over (``below``, :meth:`_adopt`), where that one would build
+        the same levels below it (with the same options): this fine level rediscretised
+        there, and not where its coarsening stops.  None where it would not."""
+        max_levels, coarse_nodes, rediscretize_spacing = self._limits
+        lat = self.levels[-1].lattice
+        if lat.h > rediscretize_spacing * (1 + 1e-12) or lat.nx * lat.nz <= coarse_nodes \
+                or self.nlevels + 1 > max_levels:
+            return None
+        return KeptHierarchy(self, J)
+
+    def _adopt(self, fine: Discretisation, below: "KeptHierarchy",
+               rediscretize_spacing: float) -> None:
+        """Become ``below``'s hierarchy with ``fine`` on top: its levels, transfers, weights,
+        operators (its fine Jacobian the operator of its top level, rediscretised here) and
+        Galerkin products (their symbolic phase kept) are this one's below ``fine``."""
+        mg = below.multigrid
+        top = mg.levels[-1]
+        top.log_events = events.MG_LEVEL     # a level now, not a solve's own operator
+        self.levels = mg.levels + [fine]
+        self.rediscretized = mg.rediscretized + [fine.lattice.h <= rediscretize_spacing
+                                                 * (1 + 1e-12)]
+        P = interpolation(top.lattice, fine.lattice)
+        P.scale(0.5)
+        T = P.transpose(PETSc.Mat())           # above a rediscretised level: (P/2)ᵀ
+        P.destroy()
+        self.transfers = mg.transfers + [T]
+        w = _collected_weights(T)
+        w.reciprocal()
+        self.state_weights = mg.state_weights + [w]
+        self.dead = mg.dead + [None]
+        self.operators = mg.operators[:-1] + [below.jacobian, None]
+        self._products = mg._products + [None]
+        # the top's state was its solve's iterate: a vector of its own now
+        self._states = mg._states[:-1] + [top.lattice.da.createGlobalVec(),
+                                           fine.lattice.da.createGlobalVec()]
+        self._locals = mg._locals + [fine.lattice.da.createLocalVec()]
 
     @property
     def nlevels(self) -> int:
@@ -290,6 +336,14 @@ class LatticeMultigrid:
         op.axpy(1.0, prod, PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
         op.setDiagonal(dead, PETSc.InsertMode.ADD_VALUES)
         return op
+
+
+@dataclass
+class KeptHierarchy:
+    """A grid-sequencing solve's multigrid and fine Jacobian, handed to the next finer
+    lattice's (:meth:`LatticeMultigrid.keep`)."""
+    multigrid: LatticeMultigrid
+    jacobian: PETSc.Mat
 
 
 def _collected_weights(T: PETSc.Mat) -> PETSc.Vec:

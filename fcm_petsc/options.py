@@ -159,6 +159,11 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
               "coarse-level visits per visit of a level above a Galerkin level when the fine "
               "spacing is at most the rediscretise spacing (2: W-cycle there, 1: V-cycle)",
               choices=(1, 2)),
+    FcmOption("fcm_mg_keep_hierarchy", int, 1,
+              "a grid-sequencing solve's multigrid hierarchy (lattices, transfers, "
+              "matrices, symbolic Galerkin products) is taken over by the next finer "
+              "lattice's where that one rediscretises it (0: each solve builds its own)",
+              choices=(0, 1)),
     FcmOption("fcm_mg_coarse_lag", int, 3,
               "rebuild the multigrid's coarse operators at every N-th Newton step of a solve, "
               "the first included (1: every step); the fine level always has the new Jacobian",

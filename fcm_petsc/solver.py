@@ -21,7 +21,8 @@ from .assembly import Discretisation
 from .diagnostics import first_zero, negative_density, path_end
 from .direct import background_grows, direct_failure, switch_to_direct
 from .lattice import Lattice
-from .multigrid import LatticeMultigrid, coarse_lattice, coarse_shape, interpolation
+from .multigrid import (KeptHierarchy, LatticeMultigrid, coarse_lattice, coarse_shape,
+                        interpolation)
 from .errors import SolveError, UnphysicalPathError
 from .options import (COARSE_PREFIX, coarse_options, fcm_option, options_in_force,
                       solver_options, unused_options)
@@ -105,7 +106,7 @@ def _grid_sequence(problem: Problem, lattice: Lattice, scene_options: dict[str, 
         return exc.path_point
     coarser += coarse_solution.stats.levels
     log(f"grid sequencing: back on the {lattice.nz} x {lattice.nx} lattice")
-    return PathPoint(coarse, 1.0, coarse_solution.U)
+    return PathPoint(coarse, 1.0, coarse_solution.U, kept=coarse_solution.kept)
 
 
 def _continued(path: "PathPoint | None", log) -> "PathPoint | None":
@@ -268,6 +269,8 @@ class PathPoint:
     load: float
     U: PETSc.Vec
     first_step: float | None = None   # the increment to try first from it (None: the option's)
+    #: the multigrid hierarchy of the solve that reached it, for the finer lattice's solve
+    kept: KeptHierarchy | None = None
 
     def fill(self, lattice: Lattice, X: PETSc.Vec) -> None:
         """Write this state into ``X`` on ``lattice`` (this point's, or the next finer one:
@@ -290,6 +293,8 @@ class Solution:
     U: PETSc.Vec
     stats: SolveStats
     path_point: PathPoint | None = None
+    #: a grid-sequencing solve's multigrid hierarchy, for the next finer lattice's
+    kept: KeptHierarchy | None = None
 
     def densities(self) -> np.ndarray:
         """Owned chain densities ``P``, shape ``(ny_owned, nx_owned, 6)`` (a copy)."""
@@ -383,10 +388,13 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
                 log(f"load continuation: continuing the failed solve's loading path from its "
                     f"state at {100 * path.load:.3g} % of the load (on the {path.lattice.nz} "
                     f"x {path.lattice.nx} lattice)")
+        below = None
+        if path is not None:    # a grid-sequencing solve's hierarchy: taken over, or freed
+            below, path.kept = path.kept, None
         solution = NewtonSolver(problem, lattice, scheme, options_prefix, log=log,
-                                on_step=on_step,
-                                limiter_spacing=limiter_spacing).solve(initial, initial_load,
-                                                                       first_step)
+                                on_step=on_step, limiter_spacing=limiter_spacing,
+                                below=below).solve(initial, initial_load, first_step)
+        del below               # (the solver and what it dropped go with the next line)
         solution.stats.coarser = coarser
         free_dropped_objects(lattice.da.getComm())
         unused = unused_options()
@@ -443,13 +451,17 @@ class NewtonSolver:
 
     ``log(line)`` receives the progress lines; ``on_step(its, fnorm)``, if given, is called at
     every Newton step after its line, on every rank (it may raise to end the solve: the
-    exception leaves ``snes.solve``).  ``stats`` fills as the solve goes.
+    exception leaves ``snes.solve``).  ``stats`` fills as the solve goes.  ``below``: the
+    hierarchy a grid-sequencing solve on the lattice of twice the spacing kept
+    (:meth:`~fcm_petsc.multigrid.LatticeMultigrid.keep`), which the multigrid takes over;
+    a grid-sequencing solve that converged keeps its own so (``Solution.kept``,
+    ``-fcm_mg_keep_hierarchy``).
     """
 
     def __init__(self, problem: Problem, lattice: Lattice, scheme: str = "second-order",
                  prefix: str = "", *, log: Callable[[str], None] = lambda line: None,
                  on_step: Callable[[int, float], None] | None = None,
-                 limiter_spacing: float | None = None):
+                 limiter_spacing: float | None = None, below: KeptHierarchy | None = None):
         t0 = time.perf_counter()
         self.problem, self.lattice, self.log, self.on_step = problem, lattice, log, on_step
         self.grid_sequencing = prefix == COARSE_PREFIX   # a coarse solve giving a start
@@ -477,7 +489,8 @@ class NewtonSolver:
             self.mg = LatticeMultigrid(self.disc, int(fcm_option("fcm_mg_max_levels")),
                                        int(fcm_option("fcm_mg_coarse_nodes")),
                                        float(fcm_option("fcm_mg_rediscretize_spacing")),
-                                       int(fcm_option("fcm_mg_galerkin_cycles")))
+                                       int(fcm_option("fcm_mg_galerkin_cycles")), below)
+            below = None
             self.mg.configure(self.pc)
             self._coarse_lag = int(fcm_option("fcm_mg_coarse_lag"))
             self.pc.setFromOptions()
@@ -487,6 +500,8 @@ class NewtonSolver:
             if window > 0 or self._finish:
                 self.stagnation = StagnationTest(window)
                 self.ksp.setConvergenceTest(self.stagnation)
+        if below is not None:     # a coarser solve's hierarchy this solve does not use
+            below.jacobian.destroy()
         self.snes.setJacobian(self.jacobian, self.J, self.J)
         self.snes.setConvergenceHistory(length=1000, reset=True)   # each solve its own
         self.snes.setMonitor(self.monitor)
@@ -619,9 +634,14 @@ class NewtonSolver:
             stats.residual_solve.append(0)
         stats.converged = converged and np.isfinite(stats.final_residual)
         self.snes.destroy()
-        self.J.destroy()
+        kept = None
+        if self.grid_sequencing and stats.converged and self.mg is not None and \
+                int(fcm_option("fcm_mg_keep_hierarchy")):
+            kept = self.mg.keep(self.J)
+        if kept is None:
+            self.J.destroy()
         point = None if path is None else PathPoint(lattice, *path)
-        return Solution(lattice, self.disc, X, stats, point)
+        return Solution(lattice, self.disc, X, stats, point, kept)
 
     def _first_solve(self, load: float, X: PETSc.Vec, start: PETSc.Vec,
                      continuation: bool) -> bool:

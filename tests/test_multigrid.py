@@ -117,3 +117,66 @@ def test_w_cycle_only_where_the_fine_lattice_resolves_the_mean_free_path(h, w_le
     prefixes = [pc.getMGSmoother(l).getOptionsPrefix() for l in range(1, mg.nlevels)]
     assert [l for l, p in enumerate(prefixes, 1) if p == "mg_galerkin_"] == gmres_levels, prefixes
     pc.destroy()
+
+
+# --- a grid-sequencing solve's hierarchy taken over by the finer lattice's -----------------
+
+def _hierarchy(lattice, below=None, coarse_nodes=200):
+    scene = scene_from_dict({"domain": {"width": 10.0, "depth": 5.0, "spacing": lattice.h},
+                             "model": {"effects": ["splitting", "merging"]},
+                             "loads": [{"x": 5.0, "force": 1.0, "angle": 90.0, "width": 1.0}]})
+    disc = Discretisation(lattice, Problem.from_scene(scene), "second-order")
+    return LatticeMultigrid(disc, 20, coarse_nodes, 0.5, 2, below)
+
+
+def test_a_kept_hierarchy_is_the_one_the_finer_lattice_would_build():
+    fine = Lattice(47, 81, 0.125, False, PETSc.COMM_WORLD)
+    coarse = coarse_lattice(fine)
+    below = _hierarchy(coarse)
+    J = below.levels[-1].create_matrix()
+    kept = below.keep(J)
+    adopted, fresh = _hierarchy(fine, kept), _hierarchy(fine)
+    assert adopted.levels[:-1] == below.levels          # the same objects, not copies
+    assert adopted.operators[-2] is J
+    assert adopted.nlevels == fresh.nlevels == 4
+    assert adopted.describe() == fresh.describe()
+    assert [adopted.cycles(l) for l in range(1, 4)] == [fresh.cycles(l) for l in range(1, 4)]
+    for a, f in zip(adopted.transfers[1:], fresh.transfers[1:]):
+        assert a.getSize() == f.getSize()
+        d = a.copy()
+        d.axpy(-1.0, f)
+        assert d.norm() == 0.0                          # the same interpolation weights
+    for a, f in zip(adopted.state_weights[1:], fresh.state_weights[1:]):
+        assert (a is None) == (f is None) and (a is None or (a - f).norm() == 0.0)
+
+
+def test_a_hierarchy_is_kept_only_where_the_finer_one_would_build_it():
+    fine = Lattice(47, 81, 0.125, False, PETSc.COMM_WORLD)
+    coarse = coarse_lattice(fine)
+    J = coarse.da.createMatrix()
+    # its top rediscretised in the finer hierarchy, more nodes than the coarsening's stop
+    assert _hierarchy(coarse).keep(J) is not None
+    assert _hierarchy(coarse, coarse_nodes=24 * 41).keep(J) is None    # 984 nodes: a stop
+    wide = Lattice(24, 41, 1.0, False, PETSc.COMM_WORLD)             # spacing 1: Galerkin
+    assert _hierarchy(wide, coarse_nodes=20).keep(J) is None
+
+
+def test_keeping_grid_sequencing_hierarchies_changes_no_number():
+    """Two grid-sequencing lattices (spacing 0.5 and 0.25, both kept with 200 coarse
+    nodes) under a spacing-0.125 one: the same operators from the same states, so the same
+    iterations and the same solution (equal here, the same arithmetic in the same order;
+    1e-13 leaves room for round-off only)."""
+    scene = scene_from_dict({"domain": {"width": 10.0, "depth": 5.0, "spacing": 0.125},
+                             "model": {"effects": ["splitting", "merging"]},
+                             "loads": [{"x": 5.0, "force": 1.0, "angle": 90.0, "width": 1.0}]})
+    nz, nx = scene.domain.shape
+    lattice = Lattice(nz, nx, 0.125, False, PETSc.COMM_WORLD)
+    common = {"fcm_grid_sequence": "2", "fcm_mg_coarse_nodes": "200"}
+    kept = solve(Problem.from_scene(scene), lattice, {**common, "fcm_mg_keep_hierarchy": "1"})
+    own = solve(Problem.from_scene(scene), lattice, {**common, "fcm_mg_keep_hierarchy": "0"})
+    for s in (kept.stats, own.stats):
+        assert s.converged and len(s.coarser) == 2
+    assert [(s.newton_iterations, s.linear_iterations) for s in kept.stats.levels] == \
+        [(s.newton_iterations, s.linear_iterations) for s in own.stats.levels]
+    U, V = (lattice.owned_array(s.U) for s in (kept, own))
+    assert np.max(np.abs(U - V)) <= 1e-13

@@ -165,7 +165,7 @@ class LatticeMultigrid:
                  rediscretize_spacing: float, galerkin_cycles: int,
                  below: "KeptHierarchy | None" = None):
         self.galerkin_cycles = galerkin_cycles
-        self._limits = (max_levels, coarse_nodes, rediscretize_spacing)
+        self._limits = (max_levels, coarse_nodes)
         if below is not None:
             self._adopt(fine, below, rediscretize_spacing)
             return
@@ -181,36 +181,19 @@ class LatticeMultigrid:
                                                  log_events=events.MG_LEVEL,
                                                  limiter_spacing=fine.limiter_spacing))
         n = len(self.levels)
-        self.rediscretized = [d.lattice.h <= rediscretize_spacing * (1 + 1e-12)
+        self.rediscretized = [_rediscretised(d.lattice, rediscretize_spacing)
                               for d in self.levels]
-        #: transfer between levels l - 1 and l (module docstring): P/2 (fine × coarse) above
-        #: a Galerkin level, whose product needs it, else (P/2)ᵀ (coarse × fine: a quarter of
-        #: the rows, half the memory)
-        self.transfers: list[PETSc.Mat | None] = [None]
-        for l in range(1, n):
-            P = interpolation(self.levels[l - 1].lattice, self.levels[l].lattice)
-            P.scale(0.5)
-            if self.rediscretized[l - 1]:
-                P, T = P.transpose(PETSc.Mat()), P
-                T.destroy()
-            self.transfers.append(P)
-        # state restriction of a rediscretised level: (P/2)ᵀ scaled so that its rows sum to
-        # one (normalised full weighting); below a Galerkin level, the coarse nodes no fine
-        # node interpolates from (where a lattice has an even number of columns, the last
-        # node of every odd coarse row): their Galerkin rows are empty, so they get a unit
-        # diagonal (see _galerkin)
+        #: transfer between levels l - 1 and l (:func:`_transfer`)
+        self.transfers: list[PETSc.Mat | None] = [None] + [
+            _transfer(self.levels[l - 1].lattice, self.levels[l].lattice,
+                      self.rediscretized[l - 1]) for l in range(1, n)]
+        #: the state restriction's weights onto rediscretised level l (at l) and the dead
+        #: nodes of Galerkin level l (at l): :func:`_restriction_weights`
         self.state_weights: list[PETSc.Vec | None] = [None] * n
         self.dead: list[PETSc.Vec | None] = [None] * n
         for l in range(n - 1):
-            w = _collected_weights(self.transfers[l + 1])
-            if self.rediscretized[l]:
-                w.reciprocal()        # (zero sums stay zero)
-                self.state_weights[l + 1] = w
-            else:
-                dead = w.duplicate()
-                dead.setArray(w.getArray(readonly=True) == 0.0)
-                self.dead[l] = dead if dead.max()[1] > 0 else None
-                w.destroy()
+            self.state_weights[l + 1], self.dead[l] = _restriction_weights(
+                self.transfers[l + 1], self.rediscretized[l])
         self.operators: list[PETSc.Mat | None] = [None] * n
         self._products: list[PETSc.Mat | None] = [None] * n
         self._states = [d.lattice.da.createGlobalVec() for d in self.levels]
@@ -221,9 +204,9 @@ class LatticeMultigrid:
         half the spacing to take over (``below``, :meth:`_adopt`), where that one would build
         the same levels below it (with the same options): this fine level rediscretised
         there, and not where its coarsening stops.  None where it would not."""
-        max_levels, coarse_nodes, rediscretize_spacing = self._limits
+        max_levels, coarse_nodes = self._limits
         lat = self.levels[-1].lattice
-        if lat.h > rediscretize_spacing * (1 + 1e-12) or lat.nx * lat.nz <= coarse_nodes \
+        if not self.rediscretized[-1] or lat.nx * lat.nz <= coarse_nodes \
                 or self.nlevels + 1 > max_levels:
             return None
         return KeptHierarchy(self, J)
@@ -237,17 +220,13 @@ class LatticeMultigrid:
         top = mg.levels[-1]
         top.log_events = events.MG_LEVEL     # a level now, not a solve's own operator
         self.levels = mg.levels + [fine]
-        self.rediscretized = mg.rediscretized + [fine.lattice.h <= rediscretize_spacing
-                                                 * (1 + 1e-12)]
-        P = interpolation(top.lattice, fine.lattice)
-        P.scale(0.5)
-        T = P.transpose(PETSc.Mat())           # above a rediscretised level: (P/2)ᵀ
-        P.destroy()
+        self.rediscretized = mg.rediscretized + [_rediscretised(fine.lattice,
+                                                                rediscretize_spacing)]
+        T = _transfer(top.lattice, fine.lattice, True)
+        w, dead = _restriction_weights(T, True)
         self.transfers = mg.transfers + [T]
-        w = _collected_weights(T)
-        w.reciprocal()
         self.state_weights = mg.state_weights + [w]
-        self.dead = mg.dead + [None]
+        self.dead = mg.dead + [dead]
         self.operators = mg.operators[:-1] + [below.jacobian, None]
         self._products = mg._products + [None]
         # the top's state was its solve's iterate: a vector of its own now
@@ -336,6 +315,41 @@ class LatticeMultigrid:
         op.axpy(1.0, prod, PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
         op.setDiagonal(dead, PETSc.InsertMode.ADD_VALUES)
         return op
+
+
+def _rediscretised(lattice: Lattice, rediscretize_spacing: float) -> bool:
+    """Whether a hierarchy level on ``lattice`` is rediscretised (else Galerkin)."""
+    return lattice.h <= rediscretize_spacing * (1 + 1e-12)
+
+
+def _transfer(coarse: Lattice, fine: Lattice, rediscretised: bool) -> PETSc.Mat:
+    """The transfer between two levels (module docstring): P/2 (fine × coarse) above a
+    Galerkin level, whose product needs it, else (P/2)ᵀ (coarse × fine: a quarter of the
+    rows, half the memory)."""
+    P = interpolation(coarse, fine)
+    P.scale(0.5)
+    if rediscretised:
+        P, T = P.transpose(PETSc.Mat()), P
+        T.destroy()
+    return P
+
+
+def _restriction_weights(T: PETSc.Mat, rediscretised: bool
+                         ) -> tuple[PETSc.Vec | None, PETSc.Vec | None]:
+    """``(weights, None)`` onto a rediscretised coarse level through its transfer ``T``: the
+    state restriction is (P/2)ᵀ scaled so that its rows sum to one (normalised full
+    weighting); ``(None, dead)`` for a Galerkin one: the coarse nodes no fine node
+    interpolates from (where a lattice has an even number of columns, the last node of every
+    odd coarse row), whose Galerkin rows are empty, so they get a unit diagonal (see
+    :meth:`LatticeMultigrid._galerkin`; None where there are none)."""
+    w = _collected_weights(T)
+    if rediscretised:
+        w.reciprocal()        # (zero sums stay zero)
+        return w, None
+    dead = w.duplicate()
+    dead.setArray(w.getArray(readonly=True) == 0.0)
+    w.destroy()
+    return None, (dead if dead.max()[1] > 0 else None)
 
 
 @dataclass

@@ -394,7 +394,7 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
         solution = NewtonSolver(problem, lattice, scheme, options_prefix, log=log,
                                 on_step=on_step, limiter_spacing=limiter_spacing,
                                 below=below).solve(initial, initial_load, first_step)
-        del below               # (the solver and what it dropped go with the next line)
+        del below               # (else it outlives the free_dropped_objects below)
         solution.stats.coarser = coarser
         free_dropped_objects(lattice.da.getComm())
         unused = unused_options()

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fcm_petsc import geometry
+from fcm_petsc import events, geometry
 from fcm_petsc.lattice import Lattice
 from fcm_petsc.assembly import Discretisation
 from fcm_petsc.multigrid import LatticeMultigrid, coarse_lattice, interpolation
@@ -172,8 +172,21 @@ def test_keeping_grid_sequencing_hierarchies_changes_no_number():
     nz, nx = scene.domain.shape
     lattice = Lattice(nz, nx, 0.125, False, PETSc.COMM_WORLD)
     common = {"fcm_grid_sequence": "2", "fcm_mg_coarse_nodes": "200"}
+    PETSc.Log.begin()                   # (idempotent) logging on, as -log_view would
+    # one MatTranspose per transfer built above a rediscretised level, in the solve's stage
+    # and the grid-sequencing one
+    transposes = PETSc.Log.Event("MatTranspose")
+
+    def count() -> int:
+        return sum(int(transposes.getPerfInfo(stage)["count"])
+                   for stage in (None, events.GRID_SEQUENCING.id))
+    start = count()
     kept = solve(Problem.from_scene(scene), lattice, {**common, "fcm_mg_keep_hierarchy": "1"})
+    middle = count()
     own = solve(Problem.from_scene(scene), lattice, {**common, "fcm_mg_keep_hierarchy": "0"})
+    # hierarchies of spacing 1 (Galerkin) to 0.5, 0.25, 0.125: own 0 + 1 + 2 transfers above
+    # rediscretised levels; kept only each new top's, 0 + 1 + 1
+    assert (middle - start, count() - middle) == (2, 3)
     for s in (kept.stats, own.stats):
         assert s.converged and len(s.coarser) == 2
     assert [(s.newton_iterations, s.linear_iterations) for s in kept.stats.levels] == \

@@ -194,6 +194,10 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
               "grid-sequencing solve, and the positive scheme's limited solve after the "
               "trapezoidal rule's, continue it from its last converged state short of where "
               "it ended (0: they start from the background)", choices=(0, 1)),
+    FcmOption("fcm_continuation_secant", int, 1,
+              "a load continuation that continues a failed solve's loading path starts each "
+              "Newton solve on the line through the path's last two converged states (0: at "
+              "the last one, as a continuation from the background does)", choices=(0, 1)),
     FcmOption("fcm_continuation_steps", int, 60,
               "most Newton solves in a load continuation (0: no continuation)", minimum=0),
     FcmOption("fcm_continuation_newton_steps", int, 20,

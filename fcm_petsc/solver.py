@@ -116,7 +116,7 @@ def _continued(path: "PathPoint | None", log) -> "PathPoint | None":
         return path
     log("load continuation: not continuing the failed solve's loading path "
         "(-fcm_continuation_resume 0): starting from the background")
-    path.U.destroy()
+    path.free()
     return None
 
 
@@ -131,8 +131,10 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
                       heading: Callable[[PETSc.Vec, PETSc.Vec, float, float], str],
                       min_step: float, done: float = 0.0,
                       vanishing: Callable[[list[PETSc.Vec], list[float]], float] | None = None,
-                      first_step: float | None = None
-                      ) -> tuple[float, PETSc.Vec, float | None] | None:
+                      first_step: float | None = None,
+                      previous: tuple[float, PETSc.Vec] | None = None, secant: bool = False
+                      ) -> tuple[float, PETSc.Vec, float | None,
+                                 tuple[float, PETSc.Vec] | None] | None:
     """Load continuation: reach the full load through solved fractions of it.
 
     ``start`` is the converged state at the fraction ``done`` (0: the inflow state; at a
@@ -147,7 +149,12 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
     A converged fraction whose state is unphysical (``unphysical(X)`` says why) ends it: the
     loading path has left the physical states.  Where it stalls instead,
     ``heading(before, last, f_before, f_last)`` says where the path was going (recorded as
-    ``stats.path_end``).  ``X`` ends as the last converged state.
+    ``stats.path_end``).  ``X`` ends as the last converged state.  ``previous``: the
+    converged state before ``start`` on its path, with its fraction (a path continued from
+    a failed solve's; freed here).  With ``secant`` each Newton solve after the first
+    starts on the line through the last two converged states, extrapolated to its target,
+    instead of at the last (a handed-on path lies near a fold of the loading path, where
+    from the last state Newton's steps are damped to a fifth for ten steps and more).
 
     Returns, when the path ended short of the full load, a converged state on it with its
     fraction, for another solve to continue from, and the first increment to try from it
@@ -155,17 +162,26 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
     unphysical, with the increment to just past the fraction where, interpolated between it
     and the negative state, a density crossed zero; the state two before its last where it
     stalled.  None when it reached the full load or has no such state
-    (other than the inflow state).  ``first_step`` overrides the first increment.
+    (other than the inflow state).  ``first_step`` overrides the first increment.  The
+    fourth element is the converged state before the one handed on, with its fraction,
+    where there is one (else None).
     """
     first = done
     step = first_step or float(fcm_option("fcm_continuation_first_step"))
     failed = done > 0.0         # a Newton solve of this path failed (or of the one it continues)
     earlier, before, last = start.copy(), start.copy(), start.copy()
     fractions = [done]          # of the converged states, the last three kept
+    if previous is not None:
+        fractions = [previous[0], done]
+        previous[1].copy(before)
+        previous[1].destroy()
     stats.unphysical = unphysical(start) if done > 0.0 else ""
     for _ in range(int(fcm_option("fcm_continuation_steps")) if not stats.unphysical else 0):
         target = min(1.0, done + step)
         last.copy(X)
+        if secant and len(fractions) > 1:   # X = last + (target - done) (last - before) / Δ
+            slope = (target - done) / (done - fractions[-2])
+            X.axpby(-slope, 1.0 + slope, before)
         log(f"load continuation: load factor {target:.4g} (last converged {done:.4g})")
         ok = attempt(target, X)
         stats.continuation.append((target, ok))
@@ -195,8 +211,11 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
     # a path that stalled is handed on two states back: the last ones lie close to its
     # fold, which a finer lattice may have at a smaller load
     back = 2 if not stats.unphysical and len(fractions) == 3 else 1
-    kept, dropped = (earlier, before) if back == 2 else (before, earlier)
-    dropped.destroy()
+    kept, other = (earlier, before) if back == 2 else (before, earlier)
+    # (one back: the state before the kept one, on a path of three states, goes with it)
+    behind = (fractions[-3], other) if back == 1 and len(fractions) == 3 else None
+    if behind is None:
+        other.destroy()
     if len(fractions) > back and 0.0 < fractions[-1 - back] and done < 1.0:
         handed, hint = fractions[-1 - back], None
         if stats.unphysical and vanishing is not None:
@@ -205,9 +224,9 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
             if handed < zero:
                 hint = min(AIM_PAST_ZERO * (zero - handed), done - handed)
         last.destroy()
-        return handed, kept, hint
-    last.destroy()
-    kept.destroy()
+        return handed, kept, hint, behind
+    for v in (last, kept, *(behind[1:] if behind else ())):
+        v.destroy()
     return None
 
 
@@ -269,19 +288,43 @@ class PathPoint:
     load: float
     U: PETSc.Vec
     first_step: float | None = None   # the increment to try first from it (None: the option's)
+    #: the converged state before ``U`` on its path, with its fraction (where there is one)
+    previous: tuple[float, PETSc.Vec] | None = None
     #: the multigrid hierarchy of the solve that reached it, for the finer lattice's solve
     kept: KeptHierarchy | None = None
 
     def fill(self, lattice: Lattice, X: PETSc.Vec) -> None:
         """Write this state into ``X`` on ``lattice`` (this point's, or the next finer one:
         interpolated), as an initial guess; used once: it frees ``U``."""
+        self._write(self.U, lattice, X)
+        self.U.destroy()
+
+    def previous_on(self, lattice: Lattice) -> tuple[float, PETSc.Vec] | None:
+        """:attr:`previous`, on ``lattice`` as :meth:`fill` writes ``U`` (a new vector; the
+        point's own is freed)."""
+        if self.previous is None:
+            return None
+        load, U = self.previous
+        X = lattice.da.createGlobalVec()
+        self._write(U, lattice, X)
+        U.destroy()
+        self.previous = None
+        return load, X
+
+    def free(self) -> None:
+        """Free the states of a point that is not continued."""
+        self.U.destroy()
+        if self.previous is not None:
+            self.previous[1].destroy()
+            self.previous = None
+
+    def _write(self, U: PETSc.Vec, lattice: Lattice, X: PETSc.Vec) -> None:
         if self.lattice is lattice:
-            self.U.copy(X)
+            U.copy(X)
         else:
             P = interpolation(self.lattice, lattice)
-            P.mult(self.U, X)
+            P.mult(U, X)
             P.destroy()
-        self.U.destroy()
 
 
 @dataclass
@@ -381,9 +424,10 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
             path = _continued(_grid_sequence(problem, lattice, scene_options, log, scheme,
                                              coarser, grid_sequence, on_step,
                                              limiter_spacing), log)
-        initial_load, first_step = 1.0, None
+        initial_load, first_step, previous = 1.0, None, None
         if path is not None:
             initial, initial_load, first_step = path.fill, path.load, path.first_step
+            previous = path.previous_on(lattice)
             if path.load < 1.0:
                 log(f"load continuation: continuing the failed solve's loading path from its "
                     f"state at {100 * path.load:.3g} % of the load (on the {path.lattice.nz} "
@@ -393,7 +437,8 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
             below, path.kept = path.kept, None
         solution = NewtonSolver(problem, lattice, scheme, options_prefix, log=log,
                                 on_step=on_step, limiter_spacing=limiter_spacing,
-                                below=below).solve(initial, initial_load, first_step)
+                                below=below).solve(initial, initial_load, first_step,
+                                                   previous)
         del below               # (else it outlives the free_dropped_objects below)
         solution.stats.coarser = coarser
         free_dropped_objects(lattice.da.getComm())
@@ -570,13 +615,16 @@ class NewtonSolver:
         return reason > 0 and (not self.problem.linear or kr > 0)
 
     def solve(self, initial: Callable[[Lattice, PETSc.Vec], None] | None = None,
-              initial_load: float = 1.0, first_step: float | None = None) -> Solution:
+              initial_load: float = 1.0, first_step: float | None = None,
+              previous: tuple[float, PETSc.Vec] | None = None) -> Solution:
         """Newton from ``initial(lattice, X)`` (default: the inflow state) at the full load,
         then load continuation from the inflow state if that fails.  With ``initial_load``
         < 1, ``initial`` is a converged state at that fraction on a loading path a failed
         solve left: Newton solves there first and load continuation goes on from it, its
-        first increment ``first_step`` if given (from the inflow state, as above, if that
-        fails).  The SNES and the Jacobian are destroyed
+        first increment ``first_step`` if given, ``previous`` the converged state before
+        ``initial``'s on that path with its fraction (for the secant predictor,
+        ``-fcm_continuation_secant``; freed here); from the inflow state, as above, if
+        that fails.  The SNES and the Jacobian are destroyed
         after it, the solution vector goes with the result."""
         t0 = time.perf_counter()
         problem, lattice, stats, X = self.problem, self.lattice, self.stats, self.X
@@ -602,6 +650,9 @@ class NewtonSolver:
                          "the load from the path's state: starting from the background")
                 lattice.owned_array(X, readonly=False)[...] = problem.inflow_state
             X.copy(start)
+        if previous is not None and not resumed:
+            previous[1].destroy()
+            previous = None
         converged = False if resumed else self._first_solve(1.0, X, start, continuation)
         path = None
         if not converged and continuation:
@@ -617,10 +668,14 @@ class NewtonSolver:
                                  else "fcm_continuation_min_step")),
                 initial_load if resumed else 0.0,
                 lambda xs, fs: first_zero(lattice, [densities(x) for x in xs], fs),
-                first_step if resumed else None)
+                first_step if resumed else None, previous,
+                secant=resumed and bool(fcm_option("fcm_continuation_secant")))
+            previous = None     # (freed by it)
             converged = stats.load_reached >= 1.0
             self.snes.setTolerances(max_it=max_it)
         start.destroy()
+        if previous is not None:
+            previous[1].destroy()
         if not converged and stats.direct_fallback:
             stats.direct_fallback = direct_failure(self.ksp) or stats.direct_fallback
         stats.solve_seconds = time.perf_counter() - self._started

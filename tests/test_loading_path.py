@@ -16,11 +16,15 @@ from fcm_petsc.solver import SolveStats, _continue_in_load
 
 
 def run(fold: float, zero: float, done: float = 0.0, min_step: float = 1e-4,
-        vanishing=None, first_step=None):
+        vanishing=None, first_step=None, previous=None, secant=False, starts=None):
+    """``previous``: the fraction of a state on the path before ``done``; ``starts``
+    collects the state each attempt starts from."""
     tried: list[float] = []
 
     def attempt(target: float, X: PETSc.Vec) -> bool:
         tried.append(target)
+        if starts is not None:
+            starts.append(X.max()[1])
         if target > fold:
             X.set(float("nan"))           # a failed Newton leaves garbage behind
             return False
@@ -30,11 +34,15 @@ def run(fold: float, zero: float, done: float = 0.0, min_step: float = 1e-4,
     start, X = PETSc.Vec().createSeq(3), PETSc.Vec().createSeq(3)
     start.set(1.0 - done / zero)
     stats = SolveStats()
+    if previous is not None:
+        before = PETSc.Vec().createSeq(3)
+        before.set(1.0 - previous / zero)
+        previous = (previous, before)
     point = _continue_in_load(
         attempt, start, X, stats, lambda line: None,
         lambda x: "negative" if x.min()[1] < 0.0 else "",
         lambda a, b, fa, fb: f"heading from {fa:g} to {fb:g}", min_step, done, vanishing,
-        first_step)
+        first_step, previous, secant)
     return tried, stats, X.max()[1], point
 
 
@@ -43,9 +51,11 @@ def test_a_path_that_turns_negative_hands_on_its_last_physical_state():
     assert tried == pytest.approx([0.1, 0.3, 0.7])
     assert stats.unphysical == "negative" and stats.load_reached == pytest.approx(0.7)
     assert x == pytest.approx(1.0 - 0.7 / 0.5)              # X: the last converged state
-    load, state, first_step = point
+    load, state, first_step, (before_load, before) = point
     assert load == pytest.approx(0.3) and state.max()[1] == pytest.approx(1.0 - 0.3 / 0.5)
     assert first_step is None                 # no predictor given: the option's
+    # and the state before it on the path, for the continuing solve's secant
+    assert before_load == pytest.approx(0.1) and before.max()[1] == pytest.approx(0.8)
 
 
 def test_a_stalled_path_hands_on_the_state_two_before_its_last():
@@ -55,9 +65,9 @@ def test_a_stalled_path_hands_on_the_state_two_before_its_last():
     assert tried == pytest.approx([0.1, 0.3, 0.7, 0.4, 0.325, 0.375, 0.3375, 0.3625])
     assert stats.load_reached == pytest.approx(0.3375) and not stats.unphysical
     assert stats.path_end == "heading from 0.325 to 0.3375"
-    load, state, first_step = point
+    load, state, first_step, before = point
     assert load == pytest.approx(0.3) and state.max()[1] == pytest.approx(1 - 0.3 / 10)
-    assert first_step is None
+    assert first_step is None and before is None    # (its predecessor is not kept)
 
 
 def test_a_failed_step_capped_at_the_full_load_is_not_tried_again():
@@ -79,6 +89,11 @@ def test_a_continued_path_whose_start_is_negative_stops_there():
     assert tried == [] and stats.unphysical == "negative"
     assert stats.load_reached == 0.6 and x == pytest.approx(1.0 - 0.6 / 0.5)
     assert point is None
+    # with the state before it on the path, that one is handed on: the last physical state
+    _, _, _, point = run(fold=1.0, zero=0.5, done=0.6, previous=0.4)
+    load, state, first_step, before = point
+    assert load == pytest.approx(0.4) and state.max()[1] == pytest.approx(0.2)
+    assert before is None and first_step is None      # (no predictor given)
 
 
 def test_a_density_predicted_to_vanish_sets_the_next_target_just_past_it():
@@ -87,7 +102,7 @@ def test_a_density_predicted_to_vanish_sets_the_next_target_just_past_it():
     # distance, 0.63, where the state is negative
     tried, stats, _, point = run(fold=1.0, zero=0.6, vanishing=lambda states, f: 0.6)
     assert tried == pytest.approx([0.1, 0.3, 0.63]) and stats.unphysical == "negative"
-    load, _, first_step = point
+    load, _, first_step, _ = point
     # the state at 0.3 handed on, with the increment to just past the zero (here the same
     # prediction between 0.3 and 0.63)
     assert load == pytest.approx(0.3) and first_step == pytest.approx(0.33)
@@ -114,3 +129,22 @@ def test_the_vanishing_density_is_followed_through_a_fold():
     assert first_zero(lattice, states[1:], fractions[1:]) == pytest.approx(0.58, abs=1e-12)
     assert first_zero(lattice, [states[0]] * 2, [0.1, 0.2]) == np.inf   # nothing falls
     lattice.destroy()
+
+
+def test_a_continued_path_starts_newton_on_the_secant_through_its_last_two_states():
+    # the model path's state is linear in the load, so the secant through two converged
+    # states is the next state exactly; without it each solve starts at the last state
+    starts: list[float] = []
+    tried, stats, _, _ = run(fold=2.0, zero=10.0, done=0.3, previous=0.1, secant=True,
+                             starts=starts)
+    assert tried == pytest.approx([0.4, 0.6, 1.0]) and stats.load_reached == 1.0
+    assert starts == pytest.approx([1.0 - t / 10.0 for t in tried])
+    starts.clear()
+    run(fold=2.0, zero=10.0, done=0.3, previous=0.1, starts=starts)
+    assert starts == pytest.approx([0.97, 0.96, 0.94])
+    # the previous state also counts as one of the path's, for the vanishing prediction
+    # (asked with three states once a second solve has converged: here after 0.4)
+    asked: list[list[float]] = []
+    run(fold=2.0, zero=10.0, done=0.3, previous=0.1, secant=True,
+        vanishing=lambda states, f: asked.append(list(f)) or np.inf)
+    assert asked[0] == pytest.approx([0.1, 0.3, 0.4])

@@ -238,6 +238,24 @@ class LatticeMultigrid:
     def nlevels(self) -> int:
         return len(self.levels)
 
+    def interpolate(self, coarse: Lattice, U: PETSc.Vec, X: PETSc.Vec) -> bool:
+        """``X = P U``, the lattice interpolation (:func:`interpolation`) of ``U`` on
+        ``coarse`` to the fine level, through the top transfer (``2 (P/2)``: the same
+        numbers), where the level below the fine one lies on ``coarse``'s layout; False (and
+        ``X`` untouched) where it does not."""
+        below = self.levels[-2].lattice if self.nlevels > 1 else None
+        if below is None or below is not coarse and (
+                (below.nz, below.nx, below.h, below.periodic, below.side_walls,
+                 below.dof_range) != (coarse.nz, coarse.nx, coarse.h, coarse.periodic,
+                                      coarse.side_walls, coarse.dof_range)):
+            return False
+        if self.rediscretized[-2]:
+            self.transfers[-1].multTranspose(U, X)
+        else:
+            self.transfers[-1].mult(U, X)
+        X.scale(2.0)
+        return True
+
     def _resolved_galerkin(self, l: int) -> bool:
         """Whether level ``l`` is a Galerkin level below a fine lattice that resolves the mean
         free path (what both its cycle and its smoother depend on)."""

@@ -293,9 +293,13 @@ class PathPoint:
     #: the multigrid hierarchy of the solve that reached it, for the finer lattice's solve
     kept: KeptHierarchy | None = None
 
+    #: the finer lattice's multigrid, whose top transfer interpolates (:meth:`fill`)
+    through: LatticeMultigrid | None = None
+
     def fill(self, lattice: Lattice, X: PETSc.Vec) -> None:
         """Write this state into ``X`` on ``lattice`` (this point's, or the next finer one:
-        interpolated), as an initial guess; used once: it frees ``U``."""
+        interpolated, through :attr:`through`'s top transfer where that is from this
+        point's lattice), as an initial guess; used once: it frees ``U``."""
         self._write(self.U, lattice, X)
         self.U.destroy()
 
@@ -321,7 +325,7 @@ class PathPoint:
     def _write(self, U: PETSc.Vec, lattice: Lattice, X: PETSc.Vec) -> None:
         if self.lattice is lattice:
             U.copy(X)
-        else:
+        elif self.through is None or not self.through.interpolate(self.lattice, U, X):
             P = interpolation(self.lattice, lattice)
             P.mult(U, X)
             P.destroy()
@@ -424,22 +428,25 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
             path = _continued(_grid_sequence(problem, lattice, scene_options, log, scheme,
                                              coarser, grid_sequence, on_step,
                                              limiter_spacing), log)
-        initial_load, first_step, previous = 1.0, None, None
+        initial_load, first_step, previous, below = 1.0, None, None, None
         if path is not None:
             initial, initial_load, first_step = path.fill, path.load, path.first_step
-            previous = path.previous_on(lattice)
             if path.load < 1.0:
                 log(f"load continuation: continuing the failed solve's loading path from its "
                     f"state at {100 * path.load:.3g} % of the load (on the {path.lattice.nz} "
                     f"x {path.lattice.nx} lattice)")
-        below = None
-        if path is not None:    # a grid-sequencing solve's hierarchy: taken over, or freed
+            # a grid-sequencing solve's hierarchy: taken over, or freed
             below, path.kept = path.kept, None
-        solution = NewtonSolver(problem, lattice, scheme, options_prefix, log=log,
-                                on_step=on_step, limiter_spacing=limiter_spacing,
-                                below=below).solve(initial, initial_load, first_step,
-                                                   previous)
-        del below               # (else it outlives the free_dropped_objects below)
+        newton = NewtonSolver(problem, lattice, scheme, options_prefix, log=log,
+                              on_step=on_step, limiter_spacing=limiter_spacing, below=below)
+        if path is not None:    # its states interpolated by the new multigrid's top transfer
+            path.through = newton.mg
+            previous = path.previous_on(lattice)
+        solution = newton.solve(initial, initial_load, first_step, previous)
+        if path is not None:
+            path.through = None
+        # (else they outlive the free_dropped_objects below)
+        del below, newton
         solution.stats.coarser = coarser
         free_dropped_objects(lattice.da.getComm())
         unused = unused_options()

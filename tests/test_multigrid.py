@@ -150,6 +150,29 @@ def test_a_kept_hierarchy_is_the_one_the_finer_lattice_would_build():
         assert (a is None) == (f is None) and (a is None or (a - f).norm() == 0.0)
 
 
+@pytest.mark.parametrize("h", [0.125, 1.0])
+def test_the_top_transfer_interpolates_states_as_the_interpolation_does(h):
+    """A grid-sequencing state interpolated through the finer multigrid's top transfer,
+    ``2 (P/2)``: (P/2)ᵀ transposed back below a rediscretised top (h = 0.125), P/2 above a
+    Galerkin level (h = 1), equal bit for bit to ``P`` itself; refused (False) for a
+    lattice that is not the level below."""
+    fine = Lattice(47, 81, h, False, PETSc.COMM_WORLD)
+    mg = _hierarchy(fine, coarse_nodes=20)
+    coarse = coarse_lattice(fine)             # a lattice of its own, of the level's layout
+    assert coarse is not mg.levels[-2].lattice
+    assert mg.rediscretized[-2] == (h == 0.125)
+    U, X, Y = coarse.da.createGlobalVec(), fine.da.createGlobalVec(), fine.da.createGlobalVec()
+    U.setRandom()
+    assert mg.interpolate(coarse, U, X)
+    P = interpolation(coarse, fine)
+    P.mult(U, Y)
+    assert np.array_equal(X.getArray(), Y.getArray())
+    other = coarse_lattice(coarse)
+    assert not mg.interpolate(other, other.da.createGlobalVec(), X)
+    for obj in (U, X, Y, P):
+        obj.destroy()
+
+
 def test_a_hierarchy_is_kept_only_where_the_finer_one_would_build_it():
     fine = Lattice(47, 81, 0.125, False, PETSc.COMM_WORLD)
     coarse = coarse_lattice(fine)

@@ -151,10 +151,11 @@ def _continue_in_load(attempt, start: PETSc.Vec, X: PETSc.Vec, stats: "SolveStat
     ``heading(before, last, f_before, f_last)`` says where the path was going (recorded as
     ``stats.path_end``).  ``X`` ends as the last converged state.  ``previous``: the
     converged state before ``start`` on its path, with its fraction (a path continued from
-    a failed solve's; freed here).  With ``secant`` each Newton solve after the first
-    starts on the line through the last two converged states, extrapolated to its target,
-    instead of at the last (a handed-on path lies near a fold of the loading path, where
-    from the last state Newton's steps are damped to a fifth for ten steps and more).
+    a failed solve's; freed here).  With ``secant`` a Newton solve with two converged
+    states behind it (``previous`` counts) starts on the line through them, extrapolated to
+    its target, instead of at the last (a handed-on path lies near a fold of the loading
+    path, where from the last state Newton's steps are damped to a fifth for ten steps and
+    more).
 
     Returns, when the path ended short of the full load, a converged state on it with its
     fraction, for another solve to continue from, and the first increment to try from it

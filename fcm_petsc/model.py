@@ -27,18 +27,22 @@ MIRROR_X = np.array([3, 2, 1, 0, 5, 4])
 MIRROR_Z = np.array([0, 5, 4, 3, 2, 1])
 
 
-def _shift(P: np.ndarray, s: int) -> np.ndarray:
-    """``out[..., k] = P[..., (k + s) mod 6]``."""
-    return np.roll(P, -s, axis=-1)
-
-
 def source(P: np.ndarray, merge_weight: float, merging: bool) -> np.ndarray:
-    """Source terms ``S_k(P)`` (splitting, plus merging when ``merging``)."""
-    Pp1, Pm1 = _shift(P, 1), _shift(P, -1)
-    S = -P + Pp1 + Pm1
-    if merging:
-        S = S + merge_weight * (Pp1 * Pm1 - P * (_shift(P, 2) + _shift(P, -2)))
-    return S
+    """Source terms ``S_k(P)`` (splitting, plus merging when ``merging``).
+
+    Computed chain by chain on contiguous copies of the columns of ``P`` (one transposed
+    copy, where shifting the last axis copies the whole array four times); the result is a
+    view of shape ``P.shape``, each chain's values contiguous.
+    """
+    Pt = np.ascontiguousarray(np.moveaxis(np.asarray(P, dtype=float), -1, 0))
+    St = np.empty_like(Pt)
+    for k in range(NDIR):
+        p, p1, m1 = Pt[k], Pt[(k + 1) % NDIR], Pt[(k - 1) % NDIR]
+        s = -p + p1 + m1
+        if merging:
+            s = s + merge_weight * (p1 * m1 - p * (Pt[(k + 2) % NDIR] + Pt[(k - 2) % NDIR]))
+        St[k] = s
+    return np.moveaxis(St, 0, -1)
 
 
 #: offsets ``m - k`` (mod 6) at which ``dS_k/dP_m`` can be non-zero, in the order of

@@ -239,10 +239,11 @@ class Discretisation:
         at = 0
 
         @contextmanager
-        def rows(n: int) -> Iterator[np.ndarray]:
-            """The next ``n`` rows' block, written once filled."""
+        def rows(n: int, every_column: bool = False) -> Iterator[np.ndarray]:
+            """The next ``n`` rows' block (zeros, or unset where the block sets
+            ``every_column``), written once filled."""
             nonlocal at
-            v = np.zeros((n, self._width))
+            v = (np.empty if every_column else np.zeros)((n, self._width))
             yield v
             write(at, v)
             at += n
@@ -252,13 +253,13 @@ class Discretisation:
             up = L.upstream[k][r]
             m, m_up = self._chains[k]
             theta, dtheta_dr = (np.broadcast_to(t, own.shape)[r] for t in self.theta(U, k))
-            with rows(r.size) as v:
+            with rows(r.size, every_column=True) as v:
                 v_here, v_up = v[:, :m.size], v[:, m.size:]
                 B = pb.source_bands(U, k)     # dS_k/dP_{k+o}, in the order of self._offsets
                 np.multiply(-theta[:, None], np.take(B, own[r], axis=0), out=v_here)
-                v_here += (m == k) / h
+                v_here[:, 0] += 1.0 / h       # (offset 0 first: column 0 is chain k itself)
                 np.multiply(-(1 - theta)[:, None], np.take(B[:, :n_up], up, axis=0), out=v_up)
-                v_up -= (m_up == k) / h
+                v_up[:, 0] -= 1.0 / h
                 dr = pb.loss_rate_gradient(k)[m_up]
                 if S is not None and dr.any():
                     # θ depends on the upstream loss rate:

@@ -362,8 +362,7 @@ def _place(rows: np.ndarray, cols: np.ndarray, at: int, width: int,
     each row's columns ascending."""
     c0, c1 = col_range
     n, w = cols.shape
-    order = np.argsort(cols, axis=1, kind="stable")
-    cols = np.take_along_axis(cols, order, axis=1)
+    order, cols = _sorted_rows(cols)
     if np.any((cols[:, 1:] == cols[:, :-1]) & (cols[:, 1:] >= 0)):
         raise ValueError("a block names one column twice in a row")
     source = (at + np.arange(n, dtype=np.int64))[:, None] * width + order
@@ -377,6 +376,25 @@ def _place(rows: np.ndarray, cols: np.ndarray, at: int, width: int,
         slot = starts[part, rows][:, None] + np.cumsum(mask, axis=1) - 1
         columns[part][slot[mask]] = cols[mask] - shift
         scatter[source[mask]] = slot[mask] + part * starts[0, -1]
+
+
+def _sorted_rows(cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``order = np.argsort(cols, axis=1, kind="stable")`` and the rows sorted by it, found
+    by trying the first row's order on every row and sorting apart only the rows it leaves
+    unsorted (a pattern block's rows share their columns' order except where the upstream
+    node lies across a periodic seam or on another rank; rows with repeated entries, the
+    unused -1s, are sorted apart too, so ties keep the stable sort's order)."""
+    n, w = cols.shape
+    if n == 0:
+        return np.zeros((0, w), dtype=np.intp), cols
+    first = np.argsort(cols[0], kind="stable")
+    tried = cols[:, first]
+    bad = np.flatnonzero(~(tried[:, 1:] > tried[:, :-1]).all(axis=1))
+    order = np.broadcast_to(first, (n, w)).copy()
+    if bad.size:
+        order[bad] = np.argsort(cols[bad], axis=1, kind="stable")
+        tried[bad] = np.take_along_axis(cols[bad], order[bad], axis=1)
+    return order, tried
 
 
 def value_writer(A: PETSc.Mat) -> Callable[[int, np.ndarray], None]:

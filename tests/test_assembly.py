@@ -7,7 +7,7 @@ import pytest
 from petsc4py import PETSc
 
 from conftest import assert_jacobian_matches_finite_differences
-from fcm_petsc.assembly import Discretisation, matrix_on_arrays
+from fcm_petsc.assembly import Discretisation, _sorted_rows, matrix_on_arrays
 from fcm_petsc.lattice import Lattice
 from fcm_petsc.problem import Problem
 
@@ -69,3 +69,25 @@ def test_matrix_on_arrays_refuses_a_column_named_twice():
     cols = np.array([[0, 0]], dtype=PETSc.IntType)
     with pytest.raises(ValueError, match="one column twice"):
         matrix_on_arrays(lambda: [(rows, cols)], 2, (0, 1), (0, 1), PETSc.COMM_SELF)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_rows_sorted_by_the_first_rows_order_are_those_of_a_stable_argsort(seed):
+    """Rows that share the first row's column order (most of a pattern block), rows that do
+    not (a periodic seam, another rank's ghost), rows with repeated unused entries (-1):
+    the order and the sorted rows are exactly ``np.argsort(kind="stable")``'s."""
+    rng = np.random.default_rng(seed)
+    n, w = 500, 7
+    base = rng.permutation(100)[:w]
+    cols = base + 1000 * rng.integers(0, 50, size=(n, 1))      # the shared order
+    odd = rng.random(n) < 0.1
+    cols[odd] = rng.permutation(cols[odd].T).T                  # others
+    unused = rng.random((n, w)) < 0.05
+    cols[unused] = -1                                           # ties
+    cols = cols.astype(PETSc.IntType)
+    order, ordered = _sorted_rows(cols)
+    expected = np.argsort(cols, axis=1, kind="stable")
+    assert np.array_equal(order, expected)
+    assert np.array_equal(ordered, np.take_along_axis(cols, expected, axis=1))
+    empty_order, empty = _sorted_rows(cols[:0])
+    assert empty_order.shape == (0, w) and empty.shape == (0, w)

@@ -140,9 +140,9 @@ class Discretisation:
         L, h, pb = self.lattice, self.lattice.h, self.problem
         S = pb.source(U)
         own = L.owned
-        # chain by chain on contiguous columns: one copy, then 1-D gathers (168 -> 94 ms on 238 k
-        # nodes, with model.source's)
-        Ut, St = np.ascontiguousarray(U.T), np.ascontiguousarray(S.T)
+        # chain by chain on contiguous columns (S's are, model.source): one copy, then 1-D
+        # gathers (168 -> 94 ms on 238 k nodes, with model.source's)
+        Ut, St = np.ascontiguousarray(U.T), S.T
         F = np.empty((NDIR, own.size)).T
         for k in range(NDIR):
             up = L.upstream[k]

@@ -243,11 +243,9 @@ class LatticeMultigrid:
         ``coarse`` to the fine level, through the top transfer (``2 (P/2)``: the same
         numbers), where the level below the fine one lies on ``coarse``'s layout; False (and
         ``X`` untouched) where it does not."""
-        below = self.levels[-2].lattice if self.nlevels > 1 else None
-        if below is None or below is not coarse and (
-                (below.nz, below.nx, below.h, below.periodic, below.side_walls,
-                 below.dof_range) != (coarse.nz, coarse.nx, coarse.h, coarse.periodic,
-                                      coarse.side_walls, coarse.dof_range)):
+        def layout(lat: Lattice) -> tuple:
+            return lat.nz, lat.nx, lat.h, lat.periodic, lat.side_walls, lat.dof_range
+        if self.nlevels < 2 or layout(self.levels[-2].lattice) != layout(coarse):
             return False
         if self.rediscretized[-2]:
             self.transfers[-1].multTranspose(U, X)

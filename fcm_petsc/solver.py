@@ -9,6 +9,7 @@ linear solve with the operator assembled once (``-snes_type ksponly``).
 from __future__ import annotations
 
 import gc
+from functools import partial
 import time
 from dataclasses import dataclass, field
 from typing import Callable
@@ -294,24 +295,23 @@ class PathPoint:
     #: the multigrid hierarchy of the solve that reached it, for the finer lattice's solve
     kept: KeptHierarchy | None = None
 
-    #: the finer lattice's multigrid, whose top transfer interpolates (:meth:`fill`)
-    through: LatticeMultigrid | None = None
-
-    def fill(self, lattice: Lattice, X: PETSc.Vec) -> None:
+    def fill(self, lattice: Lattice, X: PETSc.Vec,
+             through: LatticeMultigrid | None = None) -> None:
         """Write this state into ``X`` on ``lattice`` (this point's, or the next finer one:
-        interpolated, through :attr:`through`'s top transfer where that is from this
-        point's lattice), as an initial guess; used once: it frees ``U``."""
-        self._write(self.U, lattice, X)
+        interpolated, through the top transfer of ``lattice``'s multigrid ``through`` where
+        that is from this point's lattice), as an initial guess; used once: it frees ``U``."""
+        self._write(self.U, lattice, X, through)
         self.U.destroy()
 
-    def previous_on(self, lattice: Lattice) -> tuple[float, PETSc.Vec] | None:
+    def previous_on(self, lattice: Lattice, through: LatticeMultigrid | None = None
+                    ) -> tuple[float, PETSc.Vec] | None:
         """:attr:`previous`, on ``lattice`` as :meth:`fill` writes ``U`` (a new vector; the
         point's own is freed)."""
         if self.previous is None:
             return None
         load, U = self.previous
         X = lattice.da.createGlobalVec()
-        self._write(U, lattice, X)
+        self._write(U, lattice, X, through)
         U.destroy()
         self.previous = None
         return load, X
@@ -323,10 +323,11 @@ class PathPoint:
             self.previous[1].destroy()
             self.previous = None
 
-    def _write(self, U: PETSc.Vec, lattice: Lattice, X: PETSc.Vec) -> None:
+    def _write(self, U: PETSc.Vec, lattice: Lattice, X: PETSc.Vec,
+               through: LatticeMultigrid | None) -> None:
         if self.lattice is lattice:
             U.copy(X)
-        elif self.through is None or not self.through.interpolate(self.lattice, U, X):
+        elif through is None or not through.interpolate(self.lattice, U, X):
             P = interpolation(self.lattice, lattice)
             P.mult(U, X)
             P.destroy()
@@ -431,7 +432,7 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
                                              limiter_spacing), log)
         initial_load, first_step, previous, below = 1.0, None, None, None
         if path is not None:
-            initial, initial_load, first_step = path.fill, path.load, path.first_step
+            initial_load, first_step = path.load, path.first_step
             if path.load < 1.0:
                 log(f"load continuation: continuing the failed solve's loading path from its "
                     f"state at {100 * path.load:.3g} % of the load (on the {path.lattice.nz} "
@@ -441,13 +442,11 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
         newton = NewtonSolver(problem, lattice, scheme, options_prefix, log=log,
                               on_step=on_step, limiter_spacing=limiter_spacing, below=below)
         if path is not None:    # its states interpolated by the new multigrid's top transfer
-            path.through = newton.mg
-            previous = path.previous_on(lattice)
+            initial = partial(path.fill, through=newton.mg)
+            previous = path.previous_on(lattice, newton.mg)
         solution = newton.solve(initial, initial_load, first_step, previous)
-        if path is not None:
-            path.through = None
         # (else they outlive the free_dropped_objects below)
-        del below, newton
+        del below, newton, initial
         solution.stats.coarser = coarser
         free_dropped_objects(lattice.da.getComm())
         unused = unused_options()
@@ -658,9 +657,6 @@ class NewtonSolver:
                          "the load from the path's state: starting from the background")
                 lattice.owned_array(X, readonly=False)[...] = problem.inflow_state
             X.copy(start)
-        if previous is not None and not resumed:
-            previous[1].destroy()
-            previous = None
         converged = False if resumed else self._first_solve(1.0, X, start, continuation)
         path = None
         if not converged and continuation:
@@ -676,13 +672,12 @@ class NewtonSolver:
                                  else "fcm_continuation_min_step")),
                 initial_load if resumed else 0.0,
                 lambda xs, fs: first_zero(lattice, [densities(x) for x in xs], fs),
-                first_step if resumed else None, previous,
+                first_step if resumed else None, previous if resumed else None,
                 secant=resumed and bool(fcm_option("fcm_continuation_secant")))
-            previous = None     # (freed by it)
             converged = stats.load_reached >= 1.0
             self.snes.setTolerances(max_it=max_it)
         start.destroy()
-        if previous is not None:
+        if previous is not None and not resumed:    # (a continued path's frees it)
             previous[1].destroy()
         if not converged and stats.direct_fallback:
             stats.direct_fallback = direct_failure(self.ksp) or stats.direct_fallback

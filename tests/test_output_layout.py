@@ -78,7 +78,12 @@ def test_a_file_written_now_has_the_layout_of_one_written_before(name, tmp_path)
         assert tree_new.keys() - tree_old.keys() == ADDED_SINCE_FIXTURES
         assert {k: tree_new[k] for k in tree_old} == tree_old
         for key in old.attrs.keys() - PROVENANCE - {"scene"}:
-            assert np.array_equal(new.attrs[key], old.attrs[key]), key
+            if np.asarray(old.attrs[key]).dtype.kind == "f":
+                # computed numbers (the directions are numpy's cos and sin of k·60°, whose
+                # vectorised kernels differ by an ulp between CPUs): equal to round-off
+                assert np.allclose(new.attrs[key], old.attrs[key], rtol=0.0, atol=4e-16), key
+            else:
+                assert np.array_equal(new.attrs[key], old.attrs[key]), key
         assert np.array_equal(new["x"], old["x"]) and np.array_equal(new["z"], old["z"])
     before, now = read_output(old_path), read_output(out)
     scene_now = {table: {k: v for k, v in keys.items()

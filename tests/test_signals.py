@@ -1,10 +1,10 @@
 """A run killed in the middle of a solve leaves nothing that looks complete and keeps what
 the user had (a real signal to a real mpirun process group)."""
 import os
+import re
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
@@ -14,17 +14,27 @@ from conftest import MPI_ENV
 @pytest.mark.mpi
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL])
 def test_killed_run_leaves_the_old_file_untouched(write_scene, tmp_path, sig):
-    # 1.4 M unknowns: ~10 s on two ranks, so the signal lands in the middle of the solve
+    # 1.4 M unknowns; the signal goes when the run's log says the fine lattice's solve has
+    # begun (its output is written only after that solve, seconds later), not after a fixed
+    # wait, which a fast machine outruns
     scene = write_scene(width=80.0, depth=40.0, spacing=0.125, loads=((40.0, 1.0, 90.0, 1.0),))
     out = tmp_path / "run.h5"
     out.write_bytes(b"the user's earlier result")
     cmd = ["mpirun", "-n", "2", sys.executable, "-m", "fcm_petsc.cli", str(scene), "-o", str(out),
            "--overwrite"]
-    proc = subprocess.Popen(cmd, env=dict(os.environ, **MPI_ENV), stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-    time.sleep(5.0)
-    assert proc.poll() is None, "the run finished before it could be killed"
+    proc = subprocess.Popen(cmd, env=dict(os.environ, **MPI_ENV), stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True, start_new_session=True)
+    fine, began = None, False
+    for line in proc.stdout:
+        header = re.search(r": (\d+) x (\d+) lattice, spacing", line)
+        if fine is None and header:
+            fine = f"back on the {header[1]} x {header[2]} lattice"
+        if fine is not None and fine in line:
+            began = True
+            break
+    assert began and proc.poll() is None, "the run ended before its fine solve began"
     os.killpg(proc.pid, sig)
+    proc.stdout.close()
     proc.wait(timeout=60)
     assert proc.returncode != 0
     assert out.read_bytes() == b"the user's earlier result"

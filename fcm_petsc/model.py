@@ -16,10 +16,11 @@ from __future__ import annotations
 import numpy as np
 
 NDIR = 6
-THETA = np.arange(NDIR) * np.pi / 3.0
-#: (6, 2) array of unit vectors (n_x, n_z), z pointing down.
-DIRECTIONS = np.stack([np.cos(THETA), -np.sin(THETA)], axis=1)
-DIRECTIONS[np.abs(DIRECTIONS) < 1e-15] = 0.0
+_S = np.sqrt(3.0) / 2.0   # sin 60°, correctly rounded (a square root is, on every IEEE machine)
+#: (6, 2) array of unit vectors (n_x, n_z) = (cos k·60°, −sin k·60°), z pointing down: the
+#: exact values 0, ±1/2, ±1, ±√3/2 rounded once, the same bits on every machine (numpy's
+#: vectorised cos and sin differ by an ulp between CPUs).
+DIRECTIONS = np.array([[1.0, 0.0], [0.5, -_S], [-0.5, -_S], [-1.0, 0.0], [-0.5, _S], [0.5, _S]])
 #: Mirror images of the chains, ``n_{MIRROR[k]}`` being ``n_k`` reflected: in a vertical wall
 #: (x → -x) n_k becomes n_{3-k} (0↔3, 1↔2, 4↔5), in the horizontal bottom (z → -z) n_{-k}
 #: (1↔5, 2↔4).  The source is equivariant: ``S(P[MIRROR])  = S(P)[MIRROR]``.

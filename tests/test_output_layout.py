@@ -79,8 +79,9 @@ def test_a_file_written_now_has_the_layout_of_one_written_before(name, tmp_path)
         assert {k: tree_new[k] for k in tree_old} == tree_old
         for key in old.attrs.keys() - PROVENANCE - {"scene"}:
             if np.asarray(old.attrs[key]).dtype.kind == "f":
-                # computed numbers (the directions are numpy's cos and sin of k·60°, whose
-                # vectorised kernels differ by an ulp between CPUs): equal to round-off
+                # computed numbers: the fixtures' directions are numpy's cos and sin of k·60°
+                # (vectorised kernels, an ulp off on some CPUs), the model's now the exact
+                # values rounded once; they differ by at most 3.3e-16
                 assert np.allclose(new.attrs[key], old.attrs[key], rtol=0.0, atol=4e-16), key
             else:
                 assert np.array_equal(new.attrs[key], old.attrs[key]), key

@@ -1,7 +1,6 @@
 """A run killed in the middle of a solve leaves nothing that looks complete and keeps what
 the user had (a real signal to a real mpirun process group)."""
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -9,6 +8,7 @@ import sys
 import pytest
 
 from conftest import MPI_ENV
+from fcm_petsc.scene import load_scene
 
 
 @pytest.mark.mpi
@@ -24,14 +24,8 @@ def test_killed_run_leaves_the_old_file_untouched(write_scene, tmp_path, sig):
            "--overwrite"]
     proc = subprocess.Popen(cmd, env=dict(os.environ, **MPI_ENV), stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL, text=True, start_new_session=True)
-    fine, began = None, False
-    for line in proc.stdout:
-        header = re.search(r": (\d+) x (\d+) lattice, spacing", line)
-        if fine is None and header:
-            fine = f"back on the {header[1]} x {header[2]} lattice"
-        if fine is not None and fine in line:
-            began = True
-            break
+    nz, nx = load_scene(scene).domain.shape
+    began = any(f"back on the {nz} x {nx} lattice" in line for line in proc.stdout)
     assert began and proc.poll() is None, "the run ended before its fine solve began"
     os.killpg(proc.pid, sig)
     proc.stdout.close()

@@ -9,6 +9,7 @@ linear solve with the operator assembled once (``-snes_type ksponly``).
 from __future__ import annotations
 
 import gc
+import math
 from functools import partial
 import time
 from dataclasses import dataclass, field
@@ -37,6 +38,14 @@ SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.i
 #: (snes_rtol 1e-10, snes_atol 1e-12).
 SNORM_RESIDUAL_DROP = 1e-6
 SNORM_RESIDUAL_FLOOR = 1e-9
+#: A Newton step with a finishing goal (:func:`finishing_goal`) keeps the multigrid's coarse
+#: operators where the solve's residual is below this fraction of its start: the state is
+#: then within the last Newton steps of the solution and a rebuild only costs (depth 200, h =
+#: 0.5: 3.6 s of Galerkin products; its fourth and last fine step took 7 linear iterations
+#: with the operators of step 0, 13 with rebuilt ones).  Above it, as in a grid-sequencing
+#: solve to 1e-3, a step with a goal can follow a large move (the 1.4 M scene's spacing-0.25
+#: solve: |F| 3.7 -> 0.17 of a 4e-3 target), and a kept operator cost 7 more iterations.
+KEEP_COARSE_RESIDUAL = 1e-3
 KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isupper()}
 
 
@@ -533,6 +542,9 @@ class NewtonSolver:
         self.mg = None
         self.stagnation: StagnationTest | None = None
         self._finish = False
+        #: this step keeps the coarse operators: it has a finishing goal and the solve's
+        #: residual is below KEEP_COARSE_RESIDUAL of its start
+        self._keep_coarse = False
         if self.pc.getType() == PETSc.PC.Type.MG and background_grows(problem) and \
                 switch_to_direct(self.ksp, self.J, "the background does not absorb, which "
                                  "the multigrid cannot handle", log):
@@ -575,12 +587,14 @@ class NewtonSolver:
 
     def jacobian(self, snes: PETSc.SNES, x: PETSc.Vec, A: PETSc.Mat, P: PETSc.Mat) -> None:
         """The Jacobian, then, at every ``-fcm_mg_coarse_lag``-th Newton step of a solve (the
-        first included), the multigrid's coarse operators at the same state.  Between, the
-        coarse levels keep their operators and factors (PETSc sets up a level's smoother
-        again only when its matrix changed); the fine level smooths with the new Jacobian."""
+        first included), the multigrid's coarse operators at the same state, except at a
+        finishing step (:attr:`_keep_coarse`).  Between, the coarse levels keep their
+        operators and factors (PETSc sets up a level's smoother again only when its matrix
+        changed); the fine level smooths with the new Jacobian."""
         self.stats.jacobian_evaluations += 1
         self.assemble_jacobian(x, P)
-        if self.mg is not None and snes.getIterationNumber() % self._coarse_lag == 0:
+        if self.mg is not None and snes.getIterationNumber() % self._coarse_lag == 0 and \
+                not self._keep_coarse:
             self.mg.update(x, P, self.pc)
 
     def monitor(self, snes: PETSc.SNES, its: int, fnorm: float) -> None:
@@ -594,8 +608,10 @@ class NewtonSolver:
             rtol, atol, _, _ = snes.getTolerances()
             # this solve's residual norms up to this step's (none for a linear scene's ksponly)
             f = snes.getConvergenceHistory()[0]
-            self.stagnation.goal = (finishing_goal(f[0], f[-2], f[-1], rtol, atol)
-                                    if len(f) > 1 else 0.0)
+            self.stagnation.goal, self.stagnation.reach = (
+                finishing_goal(f[0], f[-2], f[-1], rtol, atol) if len(f) > 1 else (0.0, math.inf))
+            self._keep_coarse = bool(self.stagnation.goal) and \
+                f[-1] <= KEEP_COARSE_RESIDUAL * f[0]
         if self.on_step is not None:
             self.on_step(its, fnorm)
 

@@ -1,16 +1,17 @@
 """A stalled multigrid linear solve fails after -fcm_ksp_stagnation_its, not -ksp_max_it."""
+import math
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fcm_petsc import geometry, solver
+from fcm_petsc import geometry, multigrid, solver
 from fcm_petsc.lattice import Lattice
 from fcm_petsc.problem import Problem
 from fcm_petsc.solver import SolveError, solve
-from fcm_petsc.stagnation import (FINISH_LINEAR, FINISH_PREDICTED, StagnationTest,
-                                  finishing_goal)
+from fcm_petsc.stagnation import (FINISH_EW_REACH, FINISH_LINEAR, FINISH_PREDICTED,
+                                  StagnationTest, finishing_goal)
 
 
 def lattice(width, depth, h):
@@ -52,21 +53,34 @@ def test_converging_solves_are_those_of_petscs_own_test(linearized):
     assert np.array_equal(U, V)      # the same iterations in the same order: bit for bit
 
 
+def previous_for(last: float, predicted: float) -> float:
+    """The residual before ``last`` for which the quadratic prediction is ``predicted``."""
+    return (last ** 3 / predicted) ** 0.5
+
+
 def test_a_finishing_goal_only_where_the_quadratic_prediction_ends_the_solve():
     target = 1e-10                      # rtol 1e-10 of a first residual 1
-    # |F| 1e-2 -> 1e-5: C = 0.1, next ~1e-11, below half the target: held to 0.4 of it
-    assert finishing_goal(1.0, 1e-2, 1e-5, 1e-10, 1e-12) == pytest.approx(FINISH_LINEAR * target)
+    goal = FINISH_LINEAR * target
+    # |F| 1e-2 -> 1e-5: C = 0.1, next ~1e-11, below half the target: held to 0.4 of it,
+    # whatever Eisenstat-Walker's tolerance
+    assert finishing_goal(1.0, 1e-2, 1e-5, 1e-10, 1e-12) == (pytest.approx(goal), math.inf)
     # 1e-2 -> 1e-4 (C = 1): next ~1e-8, far above: Eisenstat-Walker alone
-    assert finishing_goal(1.0, 1e-2, 1e-4, 1e-10, 1e-12) == 0.0
-    # at the edge: predicted = FINISH_PREDICTED x target exactly, and just above it
+    assert finishing_goal(1.0, 1e-2, 1e-4, 1e-10, 1e-12)[0] == 0.0
+    # at the edges: predicted = FINISH_PREDICTED x target exactly and just above it (the goal
+    # only where Eisenstat-Walker would end within FINISH_EW_REACH x target), then the same
+    # at FINISH_EW_REACH x target
     last = 1e-5
-    previous = (last ** 3 / (FINISH_PREDICTED * target)) ** 0.5
-    assert finishing_goal(1.0, previous * (1 - 1e-9), last, 1e-10, 1e-12) == 0.0
-    assert finishing_goal(1.0, previous * (1 + 1e-9), last, 1e-10, 1e-12) > 0.0
-    assert finishing_goal(1.0, 1e-2, 1e-11, 1e-10, 1e-12) == 0.0     # already converged
+    for factor, below, above in ((FINISH_PREDICTED, math.inf, FINISH_EW_REACH * target),
+                                 (FINISH_EW_REACH, FINISH_EW_REACH * target, None)):
+        previous = previous_for(last, factor * target)
+        lo = finishing_goal(1.0, previous * (1 + 1e-9), last, 1e-10, 1e-12)
+        hi = finishing_goal(1.0, previous * (1 - 1e-9), last, 1e-10, 1e-12)
+        assert lo == (pytest.approx(goal), pytest.approx(below))
+        assert hi == ((0.0, math.inf) if above is None else (pytest.approx(goal), above))
+    assert finishing_goal(1.0, 1e-2, 1e-11, 1e-10, 1e-12)[0] == 0.0     # already converged
     # a goal more than 1e8 below the residual is not asked of a linear solve
-    assert finishing_goal(1.0, 1e-12, 1e-1, 1e-10, 1e-12) == 0.0
-    assert finishing_goal(1e-6, 1e-9, 1e-12, 1e-10, 1e-13) == pytest.approx(0.4e-13)  # atol
+    assert finishing_goal(1.0, 1e-12, 1e-1, 1e-10, 1e-12)[0] == 0.0
+    assert finishing_goal(1e-6, 1e-9, 1e-12, 1e-10, 1e-13)[0] == pytest.approx(0.4e-13)  # atol
 
 
 class _Tolerances:
@@ -90,6 +104,13 @@ def test_a_goal_ends_a_linear_solve_at_it_neither_sooner_nor_later(window):
         assert test(ksp, 0, 1.0) == reason.CONVERGED_ITERATING
         assert test(ksp, 1, 5e-3) == reason.CONVERGED_ITERATING   # held past a loose rtol
         assert test(ksp, 2, 5e-5) == reason.CONVERGED_RTOL        # ended before a tight one
+    # a goal that holds only where the relative tolerance would end the solve at most at 1e-3
+    # (of a first residual 1): the loose one (1e-2) ends it at 5e-3, the tight one waits
+    test.reach = 1e-3
+    for ksp, ended in ((loose, reason.CONVERGED_RTOL), (tight, reason.CONVERGED_ITERATING)):
+        assert test(ksp, 0, 1.0) == reason.CONVERGED_ITERATING
+        assert test(ksp, 1, 5e-3) == ended
+    assert test(tight, 2, 5e-5) == reason.CONVERGED_RTOL          # at the goal
 
 
 def test_the_finishing_goal_keeps_the_solution_and_never_adds_newton_steps(monkeypatch):
@@ -101,16 +122,45 @@ def test_the_finishing_goal_keeps_the_solution_and_never_adds_newton_steps(monke
 
     def recorded(*args):
         goals.append(finishing_goal(*args))
-        return goals[-1]
+        return goals[-1]         # (goal, reach)
     monkeypatch.setattr(solver, "finishing_goal", recorded)
     for h in (0.25, 0.125):
         lat = lattice(16.0, 8.0, h)
         goals.clear()
         on = solve(problem, lat, {"fcm_ksp_finish": "1"})
-        assert any(goals)
+        assert any(goal for goal, _ in goals)
         off = solve(problem, lat, {"fcm_ksp_finish": "0"})
         assert on.stats.converged and off.stats.converged
         assert on.stats.newton_iterations <= off.stats.newton_iterations
         U, V = (lat.owned_array(s.U) for s in (on, off))
         # both within rtol 1e-10 of the residual: densities ~1 agree far below 1e-7
         assert np.max(np.abs(U - V)) < 1e-7
+
+
+def test_a_finishing_step_keeps_the_coarse_operators(monkeypatch):
+    """With ``-fcm_mg_coarse_lag 2`` a solve's coarse operators are due at Newton steps 0, 2,
+    ...; the fine solve's step 2 has a finishing goal at a residual far below 1e-3 of its
+    start (KEEP_COARSE_RESIDUAL), so it keeps step 0's: one rebuild on the fine lattice with
+    the goal, two without (``-fcm_ksp_finish 0``, which takes a fourth Newton step), to the
+    same solution."""
+    loads = (SimpleNamespace(x=32.0, force=1.0, angle=90.0, width=1.0),)
+    problem = Problem(np.ones(6), 1.0, True, False, "traction", loads)
+    lat = lattice(64.0, 32.0, 0.5)
+    rebuilds = []
+    update = multigrid.LatticeMultigrid.update
+
+    def counted(self, X, J, pc):
+        rebuilds.append(self.levels[-1].lattice.unknowns)
+        update(self, X, J, pc)
+    monkeypatch.setattr(multigrid.LatticeMultigrid, "update", counted)
+    runs = {}
+    for finish in ("1", "0"):
+        rebuilds.clear()
+        runs[finish] = solve(problem, lat, {"fcm_ksp_finish": finish, "fcm_mg_coarse_lag": "2"})
+        assert runs[finish].stats.converged
+        runs[finish].rebuilds = rebuilds.count(lat.unknowns)
+    on, off = runs["1"], runs["0"]
+    assert (on.stats.newton_iterations, off.stats.newton_iterations) == (3, 4)
+    assert (on.rebuilds, off.rebuilds) == (1, 2)
+    U, V = (lat.owned_array(s.U) for s in (on, off))
+    assert np.max(np.abs(U - V)) < 1e-7     # both within rtol 1e-10 of the residual

@@ -204,7 +204,8 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
               "most Newton steps of one load-continuation solve", minimum=1),
     FcmOption("fcm_ksp_finish", int, 1,
               "end the linear solve of a Newton step predicted (quadratically) to end the "
-              "solve at the residual that ends it, neither sooner nor later (0: the "
+              "solve, or to come within 20 times of its target, at the residual that ends it, "
+              "and keep the coarse operators at such a step late in the solve (0: the "
               "Eisenstat-Walker tolerance alone; multigrid only)", choices=(0, 1)),
     FcmOption("fcm_ksp_stagnation_its", int, 25,
               "stop a linear solve (as failed) whose residual did not halve in the last this "

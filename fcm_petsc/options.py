@@ -204,9 +204,9 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
               "most Newton steps of one load-continuation solve", minimum=1),
     FcmOption("fcm_ksp_finish", int, 1,
               "end the linear solve of a Newton step predicted (quadratically) to end the "
-              "solve, or to come within 20 times of its target, at the residual that ends it, "
-              "and keep the coarse operators at such a step late in the solve (0: the "
-              "Eisenstat-Walker tolerance alone; multigrid only)", choices=(0, 1)),
+              "solve, or to come near its target (stagnation.FINISH_EW_REACH), at the residual "
+              "that ends it, and keep the coarse operators at such a step late in the solve "
+              "(0: the Eisenstat-Walker tolerance alone; multigrid only)", choices=(0, 1)),
     FcmOption("fcm_ksp_stagnation_its", int, 25,
               "stop a linear solve (as failed) whose residual did not halve in the last this "
               "many iterations (0: off, PETSc's tolerances and -ksp_max_it alone)", minimum=0),

@@ -9,7 +9,6 @@ linear solve with the operator assembled once (``-snes_type ksponly``).
 from __future__ import annotations
 
 import gc
-import math
 from functools import partial
 import time
 from dataclasses import dataclass, field
@@ -29,7 +28,7 @@ from .errors import SolveError, UnphysicalPathError
 from .options import (COARSE_PREFIX, coarse_options, fcm_option, options_in_force,
                       solver_options, unused_options)
 from .problem import Problem
-from .stagnation import StagnationTest, finishing_goal
+from .stagnation import NO_GOAL, StagnationTest, finishing_goal
 
 SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
 #: A SNES that stops on a small step (CONVERGED_SNORM_RELATIVE) has converged only if the
@@ -609,7 +608,7 @@ class NewtonSolver:
             # this solve's residual norms up to this step's (none for a linear scene's ksponly)
             f = snes.getConvergenceHistory()[0]
             self.stagnation.goal, self.stagnation.reach = (
-                finishing_goal(f[0], f[-2], f[-1], rtol, atol) if len(f) > 1 else (0.0, math.inf))
+                finishing_goal(f[0], f[-2], f[-1], rtol, atol) if len(f) > 1 else NO_GOAL)
             self._keep_coarse = bool(self.stagnation.goal) and \
                 f[-1] <= KEEP_COARSE_RESIDUAL * f[0]
         if self.on_step is not None:

@@ -45,8 +45,7 @@ class StagnationTest:
         #: absolute tolerances (0: none), for a Newton step that can finish the nonlinear
         #: solve (:func:`finishing_goal`), where the relative tolerance would end it at most
         #: at ``reach`` (absolute)
-        self.goal = 0.0
-        self.reach = math.inf
+        self.goal, self.reach = NO_GOAL
         self._r0 = self._mark = 0.0
 
     def __call__(self, ksp: PETSc.KSP, its: int, rnorm: float) -> int:
@@ -88,6 +87,8 @@ FINISH_MAX_REDUCTION = 1e8
 #: spacing-2 solve to 1e-3 (predictions 35 and 81 times their target) were held to it in vain:
 #: 18 more linear iterations, the same Newton steps.
 FINISH_EW_REACH = 20.0
+#: What :func:`finishing_goal` returns where a step has no goal: (goal 0, reach infinite).
+NO_GOAL = (0.0, math.inf)
 
 
 def finishing_goal(first: float, previous: float, last: float, rtol: float,
@@ -113,10 +114,10 @@ def finishing_goal(first: float, previous: float, last: float, rtol: float,
     target = max(atol, rtol * first)
     goal = FINISH_LINEAR * target
     if last <= target or previous <= 0.0 or goal * FINISH_MAX_REDUCTION < last:
-        return 0.0, math.inf
+        return NO_GOAL
     predicted = last ** 3 / previous ** 2
     if predicted <= FINISH_PREDICTED * target:
         return goal, math.inf
     if predicted <= FINISH_EW_REACH * target:
         return goal, FINISH_EW_REACH * target
-    return 0.0, math.inf
+    return NO_GOAL

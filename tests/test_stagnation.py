@@ -153,14 +153,14 @@ def test_a_finishing_step_keeps_the_coarse_operators(monkeypatch):
         rebuilds.append(self.levels[-1].lattice.unknowns)
         update(self, X, J, pc)
     monkeypatch.setattr(multigrid.LatticeMultigrid, "update", counted)
-    runs = {}
+    runs, fine_rebuilds = {}, {}
     for finish in ("1", "0"):
         rebuilds.clear()
         runs[finish] = solve(problem, lat, {"fcm_ksp_finish": finish, "fcm_mg_coarse_lag": "2"})
         assert runs[finish].stats.converged
-        runs[finish].rebuilds = rebuilds.count(lat.unknowns)
+        fine_rebuilds[finish] = rebuilds.count(lat.unknowns)
     on, off = runs["1"], runs["0"]
     assert (on.stats.newton_iterations, off.stats.newton_iterations) == (3, 4)
-    assert (on.rebuilds, off.rebuilds) == (1, 2)
+    assert (fine_rebuilds["1"], fine_rebuilds["0"]) == (1, 2)
     U, V = (lat.owned_array(s.U) for s in (on, off))
     assert np.max(np.abs(U - V)) < 1e-7     # both within rtol 1e-10 of the residual

@@ -17,7 +17,9 @@ fine node is the midpoint of exactly one coarse-lattice edge.  Hence
 * coarse operators: the scheme rediscretised on the coarse lattice at the restricted state
   while the coarse spacing is at most ``-fcm_mg_rediscretize_spacing`` (default 0.5 λ,
   where the trapezoidal transport scheme still resolves the mean free path), and the
-  Galerkin product ``R A P`` below that;
+  Galerkin product ``R A P`` below that, made afresh at every rebuild and copied into the
+  level's own matrix (PETSc then frees what a product keeps for a numeric-only redo:
+  ``-mat_product_clear``);
 * cycle: a W-cycle (``-fcm_mg_galerkin_cycles 2``, the default; 1 = V) from every level whose
   coarser neighbour is a Galerkin level, when the fine lattice itself resolves the mean free
   path (spacing at most ``-fcm_mg_rediscretize_spacing``); V-cycles otherwise.  Deep domains
@@ -195,7 +197,6 @@ class LatticeMultigrid:
             self.state_weights[l + 1], self.dead[l] = _restriction_weights(
                 self.transfers[l + 1], self.rediscretized[l])
         self.operators: list[PETSc.Mat | None] = [None] * n
-        self._products: list[PETSc.Mat | None] = [None] * n
         self._states = [d.lattice.da.createGlobalVec() for d in self.levels]
         self._locals = [d.lattice.da.createLocalVec() for d in self.levels]
 
@@ -214,8 +215,8 @@ class LatticeMultigrid:
     def _adopt(self, fine: Discretisation, below: "KeptHierarchy",
                rediscretize_spacing: float) -> None:
         """Become ``below``'s hierarchy with ``fine`` on top: its levels, transfers, weights,
-        operators (its fine Jacobian the operator of its top level, rediscretised here) and
-        Galerkin products (their symbolic phase kept) are this one's below ``fine``."""
+        and operators (its fine Jacobian the operator of its top level, rediscretised here)
+        are this one's below ``fine``."""
         mg = below.multigrid
         top = mg.levels[-1]
         top.log_events = events.MG_LEVEL     # a level now, not a solve's own operator
@@ -228,7 +229,6 @@ class LatticeMultigrid:
         self.state_weights = mg.state_weights + [w]
         self.dead = mg.dead + [dead]
         self.operators = mg.operators[:-1] + [below.jacobian, None]
-        self._products = mg._products + [None]
         # the top's state was its solve's iterate: a vector of its own now
         self._states = mg._states[:-1] + [top.lattice.da.createGlobalVec(),
                                            fine.lattice.da.createGlobalVec()]
@@ -310,19 +310,26 @@ class LatticeMultigrid:
                     self.operators[l] = disc.create_matrix()
                 disc.assemble_jacobian(U, self.operators[l])
             else:
-                self._products[l] = finer_op.ptap(self.transfers[l + 1],
-                                                  result=self._products[l])
-                self.operators[l] = self._galerkin(l)
+                self.operators[l] = self._galerkin(l, finer_op)
             finer_op = self.operators[l]
             ksp = pc.getMGSmoother(l) if l > 0 else pc.getMGCoarseSolve()
             ksp.setOperators(self.operators[l], self.operators[l])
 
-    def _galerkin(self, l: int) -> PETSc.Mat:
-        """``R A P = (P/2)ᵀ A (P/2)`` on level ``l`` (its product), plus 1 on dead diagonals."""
-        prod, dead = self._products[l], self.dead[l]
-        if dead is None:
-            return prod
+    def _galerkin(self, l: int, finer_op: PETSc.Mat) -> PETSc.Mat:
+        """Level ``l``'s operator ``R A P = (P/2)ᵀ A (P/2)`` of the finer level's ``A``, plus
+        1 on dead diagonals.  The product is made afresh (symbolic and numeric) and copied
+        into the level's matrix, the same object at every rebuild: a kept product would keep
+        its intermediate data for a numeric-only redo (``-matptap_via nonscalable``: the
+        whole ``A P``, 0.55 GB a rank at depth 200), and the symbolic phase costs less than
+        the all-at-once algorithm's numeric phase alone (docs/accuracy-and-cost.md)."""
+        prod, dead = finer_op.ptap(self.transfers[l + 1]), self.dead[l]
         op = self.operators[l]
+        if dead is None:
+            if op is None:
+                return prod
+            prod.copy(op, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
+            op.assemble()   # (MatCopy keeps SOR's cached inverse diagonal; assembly drops it)
+            return op
         if op is None:              # the product's pattern and the dead nodes' diagonal
             op = prod.duplicate(copy=True)
             op.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)

@@ -62,6 +62,9 @@ COMMON_DEFAULTS = {
     # 80 % of a 26 k-unknown solve
     "mg_coarse_pc_factor_mat_solver_type": "mumps",
     "mg_coarse_redundant_pc_factor_mat_solver_type": "mumps",
+    # a Galerkin product frees what it keeps for a numeric-only redo (the multigrid makes
+    # each afresh and copies it into its level's matrix)
+    "mat_product_clear": "true",
 }
 #: Nonlinear ones use Newton with an l2 line search (bt needs ~50 % more steps on the
 #: normal-load scenes) and Eisenstat-Walker inexact linear solves, each at least to a relative
@@ -72,11 +75,12 @@ NONLINEAR_DEFAULTS = {"snes_type": "newtonls", "snes_linesearch_type": "l2",
                       "snes_ksp_ew_rtolmax": "0.01", "snes_rtol": "1e-10",
                       "snes_stol": "1e-12", "ksp_rtol": "1e-8"}
 LINEAR_DEFAULTS = {"snes_type": "ksponly", "ksp_rtol": "1e-12", "ksp_atol": "1e-13"}
-#: On more than one rank the multigrid's Galerkin products ``Pᵀ A P`` use PETSc's all-at-once
-#: algorithm, which keeps no intermediate products for their reuse (PETSc's default for
-#: MPIAIJ kept 2.1 KB per fine node on the first Galerkin level of a spacing-0.5 scene).
-#: One rank's (SeqAIJ) products have no such algorithm and keep little.
-PARALLEL_DEFAULTS = {"matptap_via": "allatonce"}
+#: On more than one rank the multigrid's Galerkin products ``Pᵀ A P`` use PETSc's
+#: "nonscalable" algorithm (``A P``, then ``Pᵀ (A P)``): at depth 200 (2 ranks) its symbolic
+#: and numeric phases together take a third of the all-at-once algorithm's numeric phase
+#: alone.  What it keeps for a numeric-only redo, the whole ``A P`` (0.55 GB a rank there),
+#: ``-mat_product_clear`` frees.  One rank's (SeqAIJ) products have no such choice.
+PARALLEL_DEFAULTS = {"matptap_via": "nonscalable"}
 
 #: Prefix of the options of the grid-sequencing solves' SNES, KSP and PC.
 COARSE_PREFIX = "fcm_coarse_"
@@ -161,8 +165,8 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
               choices=(1, 2)),
     FcmOption("fcm_mg_keep_hierarchy", int, 1,
               "a grid-sequencing solve's multigrid hierarchy (lattices, transfers, "
-              "matrices, symbolic Galerkin products) is taken over by the next finer "
-              "lattice's where that one rediscretises it (0: each solve builds its own)",
+              "matrices) is taken over by the next finer lattice's where that one "
+              "rediscretises it (0: each solve builds its own)",
               choices=(0, 1)),
     FcmOption("fcm_mg_coarse_lag", int, 3,
               "rebuild the multigrid's coarse operators at every N-th Newton step of a solve, "
@@ -414,8 +418,9 @@ def markdown() -> str:
         "Linear scenes (no merging, or linearised): one linear solve:",
         "",
         *defaults(LINEAR_DEFAULTS),
-        "Runs on more than one rank: the multigrid's Galerkin products by PETSc's all-at-once",
-        "algorithm, which keeps no intermediate matrices (one rank's have no such choice):",
+        "Runs on more than one rank: the multigrid's Galerkin products by PETSc's nonscalable",
+        "algorithm, A P then Pᵀ (A P) (one rank's have no such choice); `-mat_product_clear`",
+        "above frees the A P it would keep:",
         "",
         *defaults(PARALLEL_DEFAULTS),
     ])

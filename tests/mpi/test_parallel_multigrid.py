@@ -73,22 +73,30 @@ def test_interpolation_keeps_coarse_values_and_equals_one_rank(split, parity):
                          "P differs from one rank's")
 
 
-def multigrid(lattice, rediscretize_spacing, state, max_levels=3):
+def multigrid(lattice, rediscretize_spacing, state, max_levels=3, pc_too=False):
     """The hierarchy below ``lattice`` with its coarse operators at the global ``state``
-    ``(nz, nx, 6)`` of a loaded nonlinear scene, and the fine Jacobian there."""
+    ``(nz, nx, 6)`` of a loaded nonlinear scene, and the fine Jacobian there (and the PCMG
+    that uses them, ``pc_too``)."""
     width = (lattice.nx - 1) * lattice.h
     loads = (SimpleNamespace(x=0.4 * width, force=1.0, angle=80.0, width=1.0),)
     disc = Discretisation(lattice, Problem(np.ones(6), 1.0, True, False, "traction", loads))
     mg = LatticeMultigrid(disc, max_levels=max_levels, coarse_nodes=10,
                           rediscretize_spacing=rediscretize_spacing, galerkin_cycles=2)
     X = global_vec(lattice, state)
-    A = disc.create_matrix()
-    disc.assemble_jacobian(lattice.to_local(X, lattice.da.createLocalVec()).copy(), A)
+    A = jacobian(disc, X)
     pc = PETSc.PC().create(comm=lattice.da.getComm())
     pc.setType(PETSc.PC.Type.MG)
     mg.configure(pc)
     mg.update(X, A, pc)
-    return mg, A
+    return (mg, A, pc) if pc_too else (mg, A)
+
+
+def jacobian(disc, X, A=None):
+    """``disc``'s Jacobian at the global state vector ``X`` (into ``A`` where given)."""
+    if A is None:
+        A = disc.create_matrix()
+    disc.assemble_jacobian(disc.lattice.to_local(X, disc.lattice.da.createLocalVec()).copy(), A)
+    return A
 
 
 @pytest.mark.parametrize("parity", ["odd", "even"])
@@ -129,6 +137,55 @@ def test_galerkin_operators_are_restricted_products_and_equal_one_rank(split, pa
         err = np.max(np.abs(got - serial)) / scale
         assert_on_every_rank(err < 1e-14, f"level {l}: differs from one rank's by {err:.2e}")
         finer = mg.operators[l]
+
+
+@pytest.mark.parametrize("parity", ["odd", "even"])
+def test_a_rebuild_updates_the_galerkin_operators_in_place(split, parity):
+    """A second update at another state: every Galerkin level keeps its matrix (the smoother
+    and PCMG's residual hold it), whose values are the new state's R A P, and an SOR sweep
+    with it is the sweep of a fresh copy (SOR caches its inverse diagonal on the matrix)."""
+    L = split_lattice(split, SHAPES[parity])
+    mg, A, pc = multigrid(L, 0.0, random_field(L, seed=11, low=0.5, high=2.0), pc_too=True)
+    first = list(mg.operators[:-1])
+    sweeps = []
+    for l, op in enumerate(first):
+        sor = PETSc.PC().create(comm=L.da.getComm())
+        sor.setType(PETSc.PC.Type.SOR)
+        sor.setOperators(op, op)
+        b, x = op.createVecs()
+        b.setRandom()
+        sor.apply(b, x)                     # (computes and caches op's inverse diagonal)
+        sweeps.append((sor, b, x))
+    X = global_vec(L, random_field(L, seed=12, low=0.5, high=2.0))
+    fine = mg.levels[-1]
+    A = jacobian(fine, X, A)
+    mg.update(X, A, pc)
+    finer = A
+    for l in (1, 0):
+        op = mg.operators[l]
+        assert op is first[l], f"level {l}: a new matrix"
+        want = finer.ptap(mg.transfers[l + 1])
+        if mg.dead[l] is not None:
+            want.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+            want.setDiagonal(mg.dead[l], PETSc.InsertMode.ADD_VALUES)
+        diff = want.copy()
+        diff.axpy(-1.0, op, PETSc.Mat.Structure.DIFFERENT_NONZERO_PATTERN)
+        # the same product of the same matrices, its off-rank terms summed in the order they
+        # arrive: a few ulps of the largest row sum (measured <= 7.8e-16 of 1 on 4 ranks)
+        err = diff.norm(PETSc.NormType.INFINITY) / want.norm(PETSc.NormType.INFINITY)
+        assert err < 1e-14, f"level {l}: differs from the new R A P by {err:.2e}"
+        sor, b, x = sweeps[l]
+        sor.apply(b, x)
+        fresh = PETSc.PC().create(comm=L.da.getComm())
+        fresh.setType(PETSc.PC.Type.SOR)
+        copy = op.duplicate(copy=True)
+        fresh.setOperators(copy, copy)
+        y = x.duplicate()
+        fresh.apply(b, y)
+        # the same sweep of the same values: equal to the last bit
+        assert_on_every_rank(np.array_equal(x.getArray(), y.getArray()),
+                             f"level {l}: SOR sweeps with a stale diagonal")
+        finer = op
 
 
 def test_rediscretised_levels_see_the_restricted_state(split):

@@ -87,11 +87,10 @@ COARSE_PREFIX = "fcm_coarse_"
 #: A grid-sequencing solve only starts the finer lattice's Newton, so it stops at this relative
 #: residual (or at the fine solve's ``-snes_rtol`` where that is looser) instead of the fine
 #: solve's 1e-10: the residual its interpolated solution leaves on the finer lattice is far
-#: larger (1.4 M-unknown normal-load scene: the spacing-0.125 solve stops at 2.6e-4 of its
-#: first residual, 11.3; its interpolation starts the fine Newton at 0.44 as the solve to
-#: 1e-10 does, and the fine steps reach 7.8e-4, 8.5e-7, 1.0e-11 against 7.9e-4, 8.3e-7,
-#: 1.0e-11).
-COARSE_SNES_RTOL = 1e-3
+#: larger (each lattice's Newton starts at 0.4-2.5 on the scenes measured: 1.4 M-unknown
+#: normal-load scene 0.44 either way; depth 200 2.51 against 2.52 after a solve to 1e-3, the
+#: same 4 fine steps).  At 5e-2 depth 200's fine Newton started rough enough for a fifth step.
+COARSE_SNES_RTOL = 1e-2
 
 
 @dataclass(frozen=True)
@@ -207,9 +206,9 @@ FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
     FcmOption("fcm_continuation_newton_steps", int, 20,
               "most Newton steps of one load-continuation solve", minimum=1),
     FcmOption("fcm_ksp_finish", int, 1,
-              "end the linear solve of a Newton step predicted (quadratically) to end the "
-              "solve, or to come near its target (stagnation.FINISH_EW_REACH), at the residual "
-              "that ends it, and keep the coarse operators at such a step late in the solve "
+              "end the linear solve of a Newton step predicted (quadratically) to come near "
+              "the solve's target (stagnation.FINISH_PREDICTED) at the residual that ends "
+              "it, and keep the coarse operators at such a step late in the solve "
               "(0: the Eisenstat-Walker tolerance alone; multigrid only)", choices=(0, 1)),
     FcmOption("fcm_ksp_stagnation_its", int, 25,
               "stop a linear solve (as failed) whose residual did not halve in the last this "

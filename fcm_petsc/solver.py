@@ -28,7 +28,7 @@ from .errors import SolveError, UnphysicalPathError
 from .options import (COARSE_PREFIX, coarse_options, fcm_option, options_in_force,
                       solver_options, unused_options)
 from .problem import Problem
-from .stagnation import NO_GOAL, StagnationTest, finishing_goal
+from .stagnation import StagnationTest, finishing_goal
 
 SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
 #: A SNES that stops on a small step (CONVERGED_SNORM_RELATIVE) has converged only if the
@@ -42,7 +42,7 @@ SNORM_RESIDUAL_FLOOR = 1e-9
 #: then within the last Newton steps of the solution and a rebuild only costs (depth 200, h =
 #: 0.5: 3.6 s of Galerkin products; its fourth and last fine step took 7 linear iterations
 #: with the operators of step 0, 13 with rebuilt ones).  Above it, as in a grid-sequencing
-#: solve to 1e-3, a step with a goal can follow a large move (the 1.4 M scene's spacing-0.25
+#: solve to 1e-2, a step with a goal can follow a large move (the 1.4 M scene's spacing-0.25
 #: solve: |F| 3.7 -> 0.17 of a 4e-3 target), and a kept operator cost 7 more iterations.
 KEEP_COARSE_RESIDUAL = 1e-3
 KSP_REASONS = {v: k for k, v in vars(PETSc.KSP.ConvergedReason).items() if k.isupper()}
@@ -607,8 +607,8 @@ class NewtonSolver:
             rtol, atol, _, _ = snes.getTolerances()
             # this solve's residual norms up to this step's (none for a linear scene's ksponly)
             f = snes.getConvergenceHistory()[0]
-            self.stagnation.goal, self.stagnation.reach = (
-                finishing_goal(f[0], f[-2], f[-1], rtol, atol) if len(f) > 1 else NO_GOAL)
+            self.stagnation.goal = (finishing_goal(f[0], f[-2], f[-1], rtol, atol)
+                                    if len(f) > 1 else 0.0)
             self._keep_coarse = bool(self.stagnation.goal) and \
                 f[-1] <= KEEP_COARSE_RESIDUAL * f[0]
         if self.on_step is not None:

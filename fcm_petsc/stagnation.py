@@ -17,12 +17,11 @@ The same test ends the linear solve of a Newton step that can end the nonlinear 
 linear residual that lets it (:func:`finishing_goal`, ``-fcm_ksp_finish``), neither sooner nor
 later: Eisenstat-Walker's tolerance, which knows nothing of the nonlinear target, can leave
 such a step just above it (one more Newton step follows) or far below it (depth 200's last
-Newton step: 16 iterations to 4e-13 where 1e-10 ended the solve).  The goal also holds a
-step whose quadratic prediction and Eisenstat-Walker tolerance are both within
-:data:`FINISH_EW_REACH` of the target: such a step cannot end the solve as it is (its new
-residual is at least about its linear one), and the few more iterations to the goal (a
-multigrid iteration divides the residual by about 4) cost less than the Newton step that
-would follow.
+Newton step: 16 iterations to 4e-13 where 1e-10 ended the solve).  The goal holds a step
+whose quadratic prediction is within :data:`FINISH_PREDICTED` times the target, too: such a
+step cannot end the solve unless its linear residual is below the target, and the few more
+iterations to the goal (a multigrid iteration divides the residual by 4 or more) cost less
+than the Newton step that would follow.
 """
 from __future__ import annotations
 
@@ -43,9 +42,8 @@ class StagnationTest:
         self.stalled = ""
         #: the absolute residual at which the solve ends, instead of the relative and
         #: absolute tolerances (0: none), for a Newton step that can finish the nonlinear
-        #: solve (:func:`finishing_goal`), where the relative tolerance would end it at most
-        #: at ``reach`` (absolute)
-        self.goal, self.reach = NO_GOAL
+        #: solve (:func:`finishing_goal`)
+        self.goal = 0.0
         self._r0 = self._mark = 0.0
 
     def __call__(self, ksp: PETSc.KSP, its: int, rnorm: float) -> int:
@@ -55,9 +53,7 @@ class StagnationTest:
             self.stalled = ""
         if not math.isfinite(rnorm):
             return _REASON.DIVERGED_NANORINF
-        end = rtol * self._r0
-        if self.goal and end <= self.reach:
-            end = self.goal
+        end = self.goal or rtol * self._r0
         if rnorm <= max(end, atol):
             return _REASON.CONVERGED_ATOL if rnorm <= atol else _REASON.CONVERGED_RTOL
         if rnorm >= dtol * self._r0 and its > 0:
@@ -72,52 +68,39 @@ class StagnationTest:
 
 
 #: A Newton step is given a finishing goal where its quadratic prediction is at most this
-#: fraction of the nonlinear target; its linear residual must then reach
-#: :data:`FINISH_LINEAR` of the target (the new nonlinear residual is about the sum of the two).
-FINISH_PREDICTED = 0.5
+#: multiple of the nonlinear target; its linear residual must then reach
+#: :data:`FINISH_LINEAR` of the target (the new nonlinear residual is about the sum of the
+#: two).  Held to the goal, a step whose prediction is 20 times the target costs about
+#: log₄(20 / 0.4) ≈ 3 multigrid iterations more, against the Newton step (a Jacobian, coarse
+#: operators every third step, 6 or more iterations at depth 200) that follows when the
+#: prediction was right.  With 100, the damped steps of depth 160's spacing-2 solve
+#: (predictions 35 and 81 times their target) were held to it in vain: 18 more linear
+#: iterations, the same Newton steps.
+FINISH_PREDICTED = 20.0
 FINISH_LINEAR = 0.4
 #: ... unless that asks the linear solve for more than this reduction (a multigrid solve
 #: reaches a relative 1e-8 in 5-9 cycles on the scenes measured)
 FINISH_MAX_REDUCTION = 1e8
-#: Where the prediction is above that but at most this multiple of the target, a step's solve
-#: is still held to the goal if its Eisenstat-Walker tolerance would end it at most this
-#: multiple of the target: the goal is then about log₄(20 / 0.4) ≈ 3 multigrid iterations
-#: further, against the Newton step (a Jacobian, coarse operators every third step, 6 or more
-#: iterations at depth 200) that would follow.  With 100, the damped steps of depth 160's
-#: spacing-2 solve to 1e-3 (predictions 35 and 81 times their target) were held to it in vain:
-#: 18 more linear iterations, the same Newton steps.
-FINISH_EW_REACH = 20.0
-#: What :func:`finishing_goal` returns where a step has no goal: (goal 0, reach infinite).
-NO_GOAL = (0.0, math.inf)
 
 
 def finishing_goal(first: float, previous: float, last: float, rtol: float,
-                   atol: float) -> tuple[float, float]:
-    """The linear residual that lets the next Newton step end the solve (0: none), and the
-    largest absolute residual at which the step's own (Eisenstat-Walker) tolerance may end
-    its linear solve for the goal to replace it.
+                   atol: float) -> float:
+    """The linear residual that lets the next Newton step end the solve (0: none).
 
     ``first``, ``previous``, ``last``: the nonlinear residual norms at the solve's start and
     at its last two steps; the solve ends at ``max(atol, rtol · first)``.  Newton converging
     quadratically, ``|F_k+1| ≈ C |F_k|²`` with ``C`` from the last step, ``last³ /
-    previous²``.  Where that prediction is at most :data:`FINISH_PREDICTED` of the target,
-    the step's linear solve ends at :data:`FINISH_LINEAR` of it, whatever its own tolerance
-    (reach infinite): Eisenstat-Walker's tolerance, which knows nothing of the target, left
-    the 5.7 M-unknown scene's third step at 1.27 times it, and a fourth Newton step followed;
-    depth 200's fifth it took 16 iterations to 4e-13 of a 2.5e-10 target.  Where the
-    prediction is at most :data:`FINISH_EW_REACH` times the target, the goal replaces a
-    tolerance that would end the solve at most that many times the target: depth 200's
-    fourth step (prediction 6.4e-10, 2.5 times the target) ended at its
-    tolerance, 4.5e-9, the new residual was that linear one to 0.1 %, and a fifth step
-    followed.
+    previous²``.  Where that prediction is at most :data:`FINISH_PREDICTED` times the
+    target, the step's linear solve ends at :data:`FINISH_LINEAR` of it, whatever its own
+    tolerance.  Eisenstat-Walker's tolerance, which knows nothing of the target, left the
+    5.7 M-unknown scene's third step at 1.27 times it, and a fourth Newton step followed;
+    depth 200's fifth it took 16 iterations to 4e-13 of a 2.5e-10 target; depth 200's fourth
+    (prediction 6.4e-10, 2.5 times the target) it ended at 4.5e-9, the new residual was that
+    linear one to 0.1 %, and a fifth step followed (again where the tolerance would have
+    ended the solve just above 20 times the target, 4.8e-9 of 2.5e-10).
     """
     target = max(atol, rtol * first)
     goal = FINISH_LINEAR * target
     if last <= target or previous <= 0.0 or goal * FINISH_MAX_REDUCTION < last:
-        return NO_GOAL
-    predicted = last ** 3 / previous ** 2
-    if predicted <= FINISH_PREDICTED * target:
-        return goal, math.inf
-    if predicted <= FINISH_EW_REACH * target:
-        return goal, FINISH_EW_REACH * target
-    return NO_GOAL
+        return 0.0
+    return goal if last ** 3 / previous ** 2 <= FINISH_PREDICTED * target else 0.0

@@ -1,5 +1,4 @@
 """A stalled multigrid linear solve fails after -fcm_ksp_stagnation_its, not -ksp_max_it."""
-import math
 from types import SimpleNamespace
 
 import numpy as np
@@ -10,8 +9,8 @@ from fcm_petsc import geometry, multigrid, solver
 from fcm_petsc.lattice import Lattice
 from fcm_petsc.problem import Problem
 from fcm_petsc.solver import SolveError, solve
-from fcm_petsc.stagnation import (FINISH_EW_REACH, FINISH_LINEAR, FINISH_PREDICTED,
-                                  StagnationTest, finishing_goal)
+from fcm_petsc.stagnation import (FINISH_LINEAR, FINISH_PREDICTED, StagnationTest,
+                                  finishing_goal)
 
 
 def lattice(width, depth, h):
@@ -61,26 +60,19 @@ def previous_for(last: float, predicted: float) -> float:
 def test_a_finishing_goal_only_where_the_quadratic_prediction_ends_the_solve():
     target = 1e-10                      # rtol 1e-10 of a first residual 1
     goal = FINISH_LINEAR * target
-    # |F| 1e-2 -> 1e-5: C = 0.1, next ~1e-11, below half the target: held to 0.4 of it,
-    # whatever Eisenstat-Walker's tolerance
-    assert finishing_goal(1.0, 1e-2, 1e-5, 1e-10, 1e-12) == (pytest.approx(goal), math.inf)
+    # |F| 1e-2 -> 1e-5: C = 0.1, next ~1e-11, below the target: held to 0.4 of it
+    assert finishing_goal(1.0, 1e-2, 1e-5, 1e-10, 1e-12) == pytest.approx(goal)
     # 1e-2 -> 1e-4 (C = 1): next ~1e-8, far above: Eisenstat-Walker alone
-    assert finishing_goal(1.0, 1e-2, 1e-4, 1e-10, 1e-12)[0] == 0.0
-    # at the edges: predicted = FINISH_PREDICTED x target exactly and just above it (the goal
-    # only where Eisenstat-Walker would end within FINISH_EW_REACH x target), then the same
-    # at FINISH_EW_REACH x target
+    assert finishing_goal(1.0, 1e-2, 1e-4, 1e-10, 1e-12) == 0.0
+    # at the edge: predicted = FINISH_PREDICTED x target just below and just above it
     last = 1e-5
-    for factor, below, above in ((FINISH_PREDICTED, math.inf, FINISH_EW_REACH * target),
-                                 (FINISH_EW_REACH, FINISH_EW_REACH * target, None)):
-        previous = previous_for(last, factor * target)
-        lo = finishing_goal(1.0, previous * (1 + 1e-9), last, 1e-10, 1e-12)
-        hi = finishing_goal(1.0, previous * (1 - 1e-9), last, 1e-10, 1e-12)
-        assert lo == (pytest.approx(goal), pytest.approx(below))
-        assert hi == ((0.0, math.inf) if above is None else (pytest.approx(goal), above))
-    assert finishing_goal(1.0, 1e-2, 1e-11, 1e-10, 1e-12)[0] == 0.0     # already converged
+    previous = previous_for(last, FINISH_PREDICTED * target)
+    assert finishing_goal(1.0, previous * (1 + 1e-9), last, 1e-10, 1e-12) == pytest.approx(goal)
+    assert finishing_goal(1.0, previous * (1 - 1e-9), last, 1e-10, 1e-12) == 0.0
+    assert finishing_goal(1.0, 1e-2, 1e-11, 1e-10, 1e-12) == 0.0     # already converged
     # a goal more than 1e8 below the residual is not asked of a linear solve
-    assert finishing_goal(1.0, 1e-12, 1e-1, 1e-10, 1e-12)[0] == 0.0
-    assert finishing_goal(1e-6, 1e-9, 1e-12, 1e-10, 1e-13)[0] == pytest.approx(0.4e-13)  # atol
+    assert finishing_goal(1.0, 1e-12, 1e-1, 1e-10, 1e-12) == 0.0
+    assert finishing_goal(1e-6, 1e-9, 1e-12, 1e-10, 1e-13) == pytest.approx(0.4e-13)  # atol
 
 
 class _Tolerances:
@@ -104,13 +96,6 @@ def test_a_goal_ends_a_linear_solve_at_it_neither_sooner_nor_later(window):
         assert test(ksp, 0, 1.0) == reason.CONVERGED_ITERATING
         assert test(ksp, 1, 5e-3) == reason.CONVERGED_ITERATING   # held past a loose rtol
         assert test(ksp, 2, 5e-5) == reason.CONVERGED_RTOL        # ended before a tight one
-    # a goal that holds only where the relative tolerance would end the solve at most at 1e-3
-    # (of a first residual 1): the loose one (1e-2) ends it at 5e-3, the tight one waits
-    test.reach = 1e-3
-    for ksp, ended in ((loose, reason.CONVERGED_RTOL), (tight, reason.CONVERGED_ITERATING)):
-        assert test(ksp, 0, 1.0) == reason.CONVERGED_ITERATING
-        assert test(ksp, 1, 5e-3) == ended
-    assert test(tight, 2, 5e-5) == reason.CONVERGED_RTOL          # at the goal
 
 
 def test_the_finishing_goal_keeps_the_solution_and_never_adds_newton_steps(monkeypatch):
@@ -122,13 +107,13 @@ def test_the_finishing_goal_keeps_the_solution_and_never_adds_newton_steps(monke
 
     def recorded(*args):
         goals.append(finishing_goal(*args))
-        return goals[-1]         # (goal, reach)
+        return goals[-1]
     monkeypatch.setattr(solver, "finishing_goal", recorded)
     for h in (0.25, 0.125):
         lat = lattice(16.0, 8.0, h)
         goals.clear()
         on = solve(problem, lat, {"fcm_ksp_finish": "1"})
-        assert any(goal for goal, _ in goals)
+        assert any(goals)
         off = solve(problem, lat, {"fcm_ksp_finish": "0"})
         assert on.stats.converged and off.stats.converged
         assert on.stats.newton_iterations <= off.stats.newton_iterations

@@ -87,7 +87,7 @@ COARSE_PREFIX = "fcm_coarse_"
 #: A grid-sequencing solve only starts the finer lattice's Newton, so it stops at this relative
 #: residual (or at the fine solve's ``-snes_rtol`` where that is looser) instead of the fine
 #: solve's 1e-10: the residual its interpolated solution leaves on the finer lattice is far
-#: larger (each lattice's Newton starts at 0.4-2.5 on the scenes measured: 1.4 M-unknown
+#: larger (each lattice's Newton starts at 0.2-2.5 on the scenes measured: 1.4 M-unknown
 #: normal-load scene 0.44 either way; depth 200 2.51 against 2.52 after a solve to 1e-3, the
 #: same 4 fine steps).  At 5e-2 depth 200's fine Newton started rough enough for a fifth step.
 COARSE_SNES_RTOL = 1e-2

@@ -322,21 +322,19 @@ class LatticeMultigrid:
         its intermediate data for a numeric-only redo (``-matptap_via nonscalable``: the
         whole ``A P``, 0.55 GB a rank at depth 200), and the symbolic phase costs less than
         the all-at-once algorithm's numeric phase alone (docs/accuracy-and-cost.md)."""
-        prod, dead = finer_op.ptap(self.transfers[l + 1]), self.dead[l]
-        op = self.operators[l]
+        prod, dead, op = finer_op.ptap(self.transfers[l + 1]), self.dead[l], self.operators[l]
+        if op is None:              # the first: the product itself, the dead diagonal added
+            if dead is not None:
+                prod.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+                prod.setDiagonal(dead, PETSc.InsertMode.ADD_VALUES)
+            return prod
         if dead is None:
-            if op is None:
-                return prod
             prod.copy(op, PETSc.Mat.Structure.SAME_NONZERO_PATTERN)
             op.assemble()   # (MatCopy keeps SOR's cached inverse diagonal; assembly drops it)
-            return op
-        if op is None:              # the product's pattern and the dead nodes' diagonal
-            op = prod.duplicate(copy=True)
-            op.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
+        else:               # (the product lacks the dead diagonal entries op has)
+            op.zeroEntries()
+            op.axpy(1.0, prod, PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
             op.setDiagonal(dead, PETSc.InsertMode.ADD_VALUES)
-        op.zeroEntries()
-        op.axpy(1.0, prod, PETSc.Mat.Structure.SUBSET_NONZERO_PATTERN)
-        op.setDiagonal(dead, PETSc.InsertMode.ADD_VALUES)
         return op
 
 

@@ -40,8 +40,9 @@ SNORM_RESIDUAL_FLOOR = 1e-9
 #: A Newton step with a finishing goal (:func:`finishing_goal`) keeps the multigrid's coarse
 #: operators where the solve's residual is below this fraction of its start: the state is
 #: then within the last Newton steps of the solution and a rebuild only costs (depth 200, h =
-#: 0.5: 3.6 s of Galerkin products; its fourth and last fine step took 7 linear iterations
-#: with the operators of step 0, 13 with rebuilt ones).  Above it, as in a grid-sequencing
+#: 0.5: 3.6 s of all-at-once Galerkin products, about 2 s of today's nonscalable ones; its
+#: fourth and last fine step took 7 linear iterations with the operators of step 0, 13 with
+#: rebuilt ones).  Above it, as in a grid-sequencing
 #: solve to 1e-2, a step with a goal can follow a large move (the 1.4 M scene's spacing-0.25
 #: solve: |F| 3.7 -> 0.17 of a 4e-3 target), and a kept operator cost 7 more iterations.
 KEEP_COARSE_RESIDUAL = 1e-3

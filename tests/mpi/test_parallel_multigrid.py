@@ -149,9 +149,7 @@ def test_a_rebuild_updates_the_galerkin_operators_in_place(split, parity):
     first = list(mg.operators[:-1])
     sweeps = []
     for l, op in enumerate(first):
-        sor = PETSc.PC().create(comm=L.da.getComm())
-        sor.setType(PETSc.PC.Type.SOR)
-        sor.setOperators(op, op)
+        sor = sor_pc(op)
         b, x = op.createVecs()
         b.setRandom()
         sor.apply(b, x)                     # (computes and caches op's inverse diagonal)
@@ -176,16 +174,20 @@ def test_a_rebuild_updates_the_galerkin_operators_in_place(split, parity):
         assert err < 1e-14, f"level {l}: differs from the new R A P by {err:.2e}"
         sor, b, x = sweeps[l]
         sor.apply(b, x)
-        fresh = PETSc.PC().create(comm=L.da.getComm())
-        fresh.setType(PETSc.PC.Type.SOR)
-        copy = op.duplicate(copy=True)
-        fresh.setOperators(copy, copy)
         y = x.duplicate()
-        fresh.apply(b, y)
+        sor_pc(op.duplicate(copy=True)).apply(b, y)
         # the same sweep of the same values: equal to the last bit
         assert_on_every_rank(np.array_equal(x.getArray(), y.getArray()),
                              f"level {l}: SOR sweeps with a stale diagonal")
         finer = op
+
+
+def sor_pc(op):
+    """PETSc's SOR preconditioner (one symmetric sweep of each rank's rows) with ``op``."""
+    pc = PETSc.PC().create(comm=op.getComm())
+    pc.setType(PETSc.PC.Type.SOR)
+    pc.setOperators(op, op)
+    return pc
 
 
 def test_rediscretised_levels_see_the_restricted_state(split):

@@ -192,36 +192,35 @@ class Discretisation:
     # -- Jacobian ------------------------------------------------------------------------
     def _pattern(self) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         """The Jacobian's nonzeros block by block, in the row order of :meth:`jacobian_values`:
-        ``(rows, cols)`` of shapes ``(n,)`` and ``(n, w)``, ghosted-local dof indices
-        ``6 · node + chain``.  Made when needed and never stored (the columns alone are 40
-        bytes per row); every owned dof has one row.
+        ``(rows, cols)`` of shapes ``(n,)`` and ``(n, w)``, global dof indices ``6 · node +
+        chain`` (:attr:`~fcm_petsc.lattice.Lattice.global_nodes`: the nodes are numbered
+        first, 1/6 of the work of mapping every entry).  Made when needed and never stored
+        (the columns alone are 40 bytes per row); every owned dof has one row.
         """
         L, pb = self.lattice, self.problem
-        own = L.owned
+        nodes = L.global_nodes
+        own = nodes[L.owned]
         for k in range(NDIR):
             r = self.interior_rows[k]
             m, m_up = self._chains[k]
-            yield _dof(own[r], k), np.hstack([_dof(own[r][:, None], m),
-                                              _dof(L.upstream[k][r][:, None], m_up)])
+            yield _dof(own[r], k), _dofs((own[r], m), (nodes[L.upstream[k][r]], m_up))
             r = self.inflow_rows[k]
             yield _dof(own[r], k), _dof(own[r], k)[:, None]
         for k in SURFACE_CHAINS:
             r = self.surface_rows[k]
-            c = [_dof(own[r], k)]
-            if pb.surface_coupling:
-                c.append(_dof(own[r], SURFACE_PARTNER[k]))
-            yield _dof(own[r], k), np.stack(c, axis=1)
+            chains = [k, SURFACE_PARTNER[k]] if pb.surface_coupling else [k]
+            yield _dof(own[r], k), _dofs((own[r], np.array(chains, dtype=PETSc.IntType)))
         for k, m, r in self.mirror_rows:
-            yield _dof(own[r], k), _dof(own[r][:, None], np.array([k, m], dtype=PETSc.IntType))
+            yield _dof(own[r], k), _dofs((own[r], np.array([k, m], dtype=PETSc.IntType)))
         for k, r in self.image_rows.items():
-            yield _dof(own[r], k), _dof(own[r][:, None], self._image_columns[k])
+            yield _dof(own[r], k), _dofs((own[r], self._image_columns[k]))
 
     def create_matrix(self) -> PETSc.Mat:
         """An AIJ matrix on exactly this Jacobian's nonzeros, its values in arrays that
         :meth:`assemble_jacobian` fills from :meth:`jacobian_values` by a scatter."""
         L = self.lattice
-        return matrix_on_arrays(lambda: ((L.lgmap[r], L.lgmap[c]) for r, c in self._pattern()),
-                                self._width, L.dof_range, L.dof_range, L.da.getComm())
+        return matrix_on_arrays(self._pattern, self._width, L.dof_range, L.dof_range,
+                                L.da.getComm())
 
     @events.logged("jacobian_values")
     def jacobian_values(self, U: np.ndarray, write: Callable[[int, np.ndarray], None]) -> None:
@@ -229,8 +228,8 @@ class Discretisation:
         ``write(at, V)``: ``V`` of shape ``(n, w)`` holds pattern rows ``at`` to ``at + n - 1``
         (a block of ``b`` columns in the first ``b`` of the ``w``).
 
-        One block exists at a time: the whole array (80 bytes per unknown) would sit at the
-        memory peak of a Newton step.
+        One block (the interior rows in pieces of ``_CHUNK_ROWS``) exists at a time: the
+        whole array (80 bytes per unknown) would sit at the memory peak of a Newton step.
         """
         L, h, pb = self.lattice, self.lattice.h, self.problem
         n_up = len(self._up_offsets)     # (a leading part of the offsets)
@@ -248,23 +247,33 @@ class Discretisation:
             write(at, v)
             at += n
 
+        Ut = np.ascontiguousarray(U.T)      # (chains on contiguous rows)
         for k in range(NDIR):
-            r = self.interior_rows[k]
-            up = L.upstream[k][r]
             m, m_up = self._chains[k]
-            theta, dtheta_dr = (np.broadcast_to(t, own.shape)[r] for t in self.theta(U, k))
-            with rows(r.size, every_column=True) as v:
-                v_here, v_up = v[:, :m.size], v[:, m.size:]
-                B = pb.source_bands(U, k)     # dS_k/dP_{k+o}, in the order of self._offsets
-                np.multiply(-theta[:, None], np.take(B, own[r], axis=0), out=v_here)
-                v_here[:, 0] += 1.0 / h       # (offset 0 first: column 0 is chain k itself)
-                np.multiply(-(1 - theta)[:, None], np.take(B[:, :n_up], up, axis=0), out=v_up)
-                v_up[:, 0] -= 1.0 / h
-                dr = pb.loss_rate_gradient(k)[m_up]
+            dr = pb.loss_rate_gradient(k)[m_up]
+            thetas = [np.broadcast_to(t, own.shape) for t in self.theta(U, k)]
+            block = self.interior_rows[k]
+            for part in range(0, block.size, _CHUNK_ROWS):     # (bounded temporaries)
+                r = block[part:part + _CHUNK_ROWS]
+                up = L.upstream[k][r]
+                theta, dtheta_dr = (t[r] for t in thetas)
+                # column-major first (each entry a contiguous pass), then one copy into the
+                # row-major rows the scatter writes (a column-major scatter is slower)
+                Vt = np.empty((self._width, r.size))
+                here, there = Vt[:m.size], Vt[m.size:]
+                # dS_k/dP_{k+o}, in the order of self._offsets (offset 0 first: chain k)
+                B = pb.source_bands(np.take(Ut, own[r], axis=1).T, k)
+                np.multiply(B.T, -theta, out=here)
+                here[0] += 1.0 / h
+                B = pb.source_bands(np.take(Ut, up, axis=1).T, k)[:, :n_up]
+                np.multiply(B.T, -(1 - theta), out=there)
+                there[0] -= 1.0 / h
                 if S is not None and dr.any():
                     # θ depends on the upstream loss rate:
                     # ∂F/∂U_m(u) += (S(u) - S(r)) ∂θ/∂r ∂r/∂U_m
-                    v_up += ((S[up, k] - S[own[r], k]) * dtheta_dr)[:, None] * dr
+                    there += dr[:, None] * ((S[up, k] - S[own[r], k]) * dtheta_dr)
+                with rows(r.size, every_column=True) as v:
+                    v[...] = Vt.T
             with rows(self.inflow_rows[k].size) as v:
                 v[:, 0] = 1.0 / h
         for k in SURFACE_CHAINS:
@@ -337,8 +346,8 @@ def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]
                    at + part, width, col_range, starts, columns, scatter)
         at += rows.size
     buffer = np.zeros(n_diag + n_off + 1)
-    values = (buffer[:n_diag], buffer[n_diag:n_diag + n_off])
-    csr = [(starts[p].astype(it), columns[p], values[p]) for p in (0, 1)]
+    parts = (buffer[:n_diag], buffer[n_diag:n_diag + n_off])
+    csr = [(starts[p].astype(it), columns[p], parts[p]) for p in (0, 1)]
     size = ((n_rows, None), (c1 - c0, None))
     A = PETSc.Mat().createAIJWithArrays(size, csr[0] if comm.getSize() == 1 else tuple(csr),
                                         comm=comm)
@@ -347,8 +356,8 @@ def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]
     return A
 
 
-#: rows of a block placed at a time by :func:`matrix_on_arrays`, entries scattered at a time
-#: by :func:`value_writer`
+#: rows of a block placed at a time by :func:`matrix_on_arrays` and computed at a time by
+#: :meth:`Discretisation.jacobian_values`, entries scattered at a time by :func:`value_writer`
 _CHUNK_ROWS = 65536
 _CHUNK_ENTRIES = 1 << 20
 
@@ -359,42 +368,82 @@ def _place(rows: np.ndarray, cols: np.ndarray, at: int, width: int,
     """Put the nonzeros of local ``rows`` (global ``cols``, rows ``at, at + 1, ...`` of the
     value array) in their compressed-row slots: diagonal block (part 0, local columns) or
     off-diagonal block (part 1, global columns, after the diagonal ones in the value buffer),
-    each row's columns ascending."""
+    each row's columns ascending.
+
+    Most rows share the first row's column order and have every column local: their slots
+    are ``starts + 0, 1, ...``, placed by whole-block writes; the others (a periodic seam,
+    another rank's columns, unused entries) one by one in array form."""
     c0, c1 = col_range
     n, w = cols.shape
-    order, cols = _sorted_rows(cols)
-    if np.any((cols[:, 1:] == cols[:, :-1]) & (cols[:, 1:] >= 0)):
+    first, cols, bad, bad_order = _sorted_rows(cols)
+    twice = (cols[bad, 1:] == cols[bad, :-1]) & (cols[bad, 1:] >= 0)   # (others ascend)
+    if twice.any():
         raise ValueError("a block names one column twice in a row")
-    source = (at + np.arange(n, dtype=np.int64))[:, None] * width + order
-    here = (cols >= c0) & (cols < c1)                   # (c0 >= 0: valid as well)
-    simple = here.all(axis=1)                           # most rows: every entry local
-    slot = starts[0, rows[simple]][:, None] + np.arange(w)
-    columns[0][slot] = cols[simple] - c0
-    scatter[source[simple]] = slot
-    rows, cols, source, here = rows[~simple], cols[~simple], source[~simple], here[~simple]
+    here = _in_range(cols, c0, c1)
+    shared = _every_column(here)
+    shared[bad] = False
+    fast = slice(None) if shared.all() else np.flatnonzero(shared)
+    slot = starts[0, rows[fast]][:, None] + np.arange(w)
+    columns[0][slot] = np.ascontiguousarray(cols[fast]) - c0     # (a row-major scatter)
+    # V[i, first[j]] goes to slot j of its row: the value positions in V's column order
+    positions = scatter.reshape(-1, width)[at:at + n]
+    positions[fast, :w] = slot[:, np.argsort(first)]
+    if isinstance(fast, slice):
+        return
+    other = np.flatnonzero(~shared)
+    order = np.tile(first, (other.size, 1))
+    order[np.searchsorted(other, bad)] = bad_order
+    rows, cols, here = rows[other], cols[other], here[other]
+    source = (at + other.astype(np.int64))[:, None] * width + order
     for part, mask, shift in ((0, here, c0), (1, (cols >= 0) & ~here, 0)):
         slot = starts[part, rows][:, None] + np.cumsum(mask, axis=1) - 1
         columns[part][slot[mask]] = cols[mask] - shift
         scatter[source[mask]] = slot[mask] + part * starts[0, -1]
 
 
-def _sorted_rows(cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``order = np.argsort(cols, axis=1, kind="stable")`` and the rows sorted by it, found
-    by trying the first row's order on every row and sorting apart only the rows it leaves
-    unsorted (a pattern block's rows share their columns' order except where the upstream
-    node lies across a periodic seam or on another rank; rows with repeated entries, the
-    unused -1s, are sorted apart too, so ties keep the stable sort's order)."""
+def _sorted_rows(cols: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The rows of ``cols`` sorted as ``np.argsort(cols, axis=1, kind="stable")`` would,
+    found by trying the first row's order on every row and sorting apart only the rows it
+    leaves unsorted: ``(first, ordered, bad, bad_order)``, the first row's order ``(w,)``,
+    the sorted rows, the indices of the rows sorted apart and their orders (a pattern
+    block's rows share their columns' order except where the upstream node lies across a
+    periodic seam or on another rank; rows with repeated entries, the unused -1s, are sorted
+    apart too, so ties keep the stable sort's order)."""
     n, w = cols.shape
     if n == 0:
-        return np.zeros((0, w), dtype=np.intp), cols
+        return np.arange(w), cols, np.zeros(0, dtype=np.intp), np.zeros((0, w), dtype=np.intp)
     first = np.argsort(cols[0], kind="stable")
-    tried = cols[:, first]
-    bad = np.flatnonzero(~(tried[:, 1:] > tried[:, :-1]).all(axis=1))
-    order = np.broadcast_to(first, (n, w)).copy()
-    if bad.size:
-        order[bad] = np.argsort(cols[bad], axis=1, kind="stable")
-        tried[bad] = np.take_along_axis(cols[bad], order[bad], axis=1)
-    return order, tried
+    ordered = cols[:, first]
+    ascending = np.ones(n, dtype=bool)
+    for j in range(w - 1):              # (column by column: no (n, w) temporaries)
+        ascending &= ordered[:, j + 1] > ordered[:, j]
+    bad = np.flatnonzero(~ascending)
+    bad_order = np.argsort(cols[bad], axis=1, kind="stable")
+    ordered[bad] = np.take_along_axis(cols[bad], bad_order, axis=1)
+    return first, ordered, bad, bad_order
+
+
+def _in_range(cols: np.ndarray, lo: int, hi: int) -> np.ndarray:
+    """``lo <= cols < hi`` (``lo >= 0``) by one unsigned comparison: negative entries wrap
+    past ``hi``."""
+    unsigned = np.uint32 if cols.dtype.itemsize == 4 else np.uint64
+    return (cols - cols.dtype.type(lo)).view(unsigned) < hi - lo
+
+
+def _every_column(mask: np.ndarray) -> np.ndarray:
+    """``mask.all(axis=1)``, column by column (a reduction along a short axis is slow)."""
+    out = np.ones(mask.shape[0], dtype=bool)
+    for j in range(mask.shape[1]):
+        out &= mask[:, j]
+    return out
+
+
+def _count_columns(mask: np.ndarray) -> np.ndarray:
+    """``mask.sum(axis=1)``, column by column."""
+    out = np.zeros(mask.shape[0], dtype=np.int64)
+    for j in range(mask.shape[1]):
+        out += mask[:, j]
+    return out
 
 
 def value_writer(A: PETSc.Mat) -> Callable[[int, np.ndarray], None]:
@@ -435,10 +484,10 @@ def _row_counts(blocks: Iterable[tuple[np.ndarray, np.ndarray]], row_range: tupl
     counts = np.zeros((2, row_range[1] - row_range[0]), dtype=np.int64)
     for rows, cols in blocks:
         rows = rows - row_range[0]
-        valid = cols >= 0
-        here = valid & (cols >= col_range[0]) & (cols < col_range[1])
-        counts[0, rows] = here.sum(axis=1)
-        counts[1, rows] = (valid & ~here).sum(axis=1)
+        counts[0, rows] = _count_columns(_in_range(cols, *col_range))
+        valid = cols.shape[1] if cols.size == 0 or cols.min() >= 0 else \
+            _count_columns(cols >= 0)
+        counts[1, rows] = valid - counts[0, rows]
     return counts
 
 
@@ -448,5 +497,19 @@ def _indices(mask: np.ndarray) -> np.ndarray:
 
 
 def _dof(node: np.ndarray, k: np.ndarray | int) -> np.ndarray:
-    """Ghosted-local dof index of chain ``k`` at ghosted-local ``node``."""
+    """Dof index of chain ``k`` at ``node`` (both numberings, local and global)."""
     return NDIR * node + k
+
+
+def _dofs(*parts: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The dofs (:func:`_dof`) of ``chains`` at ``nodes`` for each part ``(nodes, chains)``
+    (nodes of shape ``(n,)``), the parts' columns side by side: shape ``(n, Σ chains)``,
+    column-major (each column contiguous: the pattern's work is column by column)."""
+    out = np.empty((sum(c.size for _, c in parts), parts[0][0].size), dtype=PETSc.IntType)
+    at = 0
+    for nodes, chains in parts:
+        base = np.multiply(nodes, NDIR)
+        for c in chains:
+            np.add(base, c, out=out[at])
+            at += 1
+    return out.T

@@ -63,6 +63,8 @@ class Lattice:
         self.block = Block(xs, xe, ys, ye)
         self.ghost = Block(gxs, gxe, gys, gye)
         self.lgmap = da.getLGMap().getIndices()
+        #: ghosted-local node -> global (PETSc-ordered) node; dof k of node n is 6 n + k
+        self.global_nodes = self.lgmap[::NDIR] // NDIR
         probe = da.createGlobalVec()
         self.dof_range = probe.getOwnershipRange()
         probe.destroy()

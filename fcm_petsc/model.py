@@ -66,10 +66,11 @@ def source_jacobian(P: np.ndarray, merge_weight: float, merging: bool) -> np.nda
 def source_bands(P: np.ndarray, k: int, merge_weight: float, merging: bool) -> np.ndarray:
     """The non-zero entries of row ``k`` of :func:`source_jacobian` by offset: ``B[..., j] =
     dS_k / dP_{k + o_j}`` with ``o = COUPLED_OFFSETS[merging]``; shape ``P.shape[:-1] +
-    (len(o),)``.  Whole-array arithmetic on columns of ``P`` (the assembly's form).
+    (len(o),)``, each band ``B[..., j]`` contiguous.  Whole-array arithmetic on columns of
+    ``P`` (the assembly's form: it passes ``P`` with contiguous columns too).
     """
     P = np.asarray(P, dtype=float)
-    B = np.empty(P.shape[:-1] + (len(COUPLED_OFFSETS[merging]),))
+    B = np.moveaxis(np.empty((len(COUPLED_OFFSETS[merging]),) + P.shape[:-1]), 0, -1)
     B[..., 0], B[..., 1], B[..., 2] = -1.0, 1.0, 1.0
     if merging:
         phi = merge_weight

@@ -85,9 +85,14 @@ def test_rows_sorted_by_the_first_rows_order_are_those_of_a_stable_argsort(seed)
     unused = rng.random((n, w)) < 0.05
     cols[unused] = -1                                           # ties
     cols = cols.astype(PETSc.IntType)
-    order, ordered = _sorted_rows(cols)
+    first, ordered, bad, bad_order = _sorted_rows(cols)
+    order = np.tile(first, (n, 1))
+    order[bad] = bad_order
     expected = np.argsort(cols, axis=1, kind="stable")
     assert np.array_equal(order, expected)
     assert np.array_equal(ordered, np.take_along_axis(cols, expected, axis=1))
-    empty_order, empty = _sorted_rows(cols[:0])
-    assert empty_order.shape == (0, w) and empty.shape == (0, w)
+    # only the rows the shared order leaves unsorted are sorted apart
+    assert set(bad) == set(np.flatnonzero((expected != first).any(axis=1)
+                                          | (np.diff(ordered, axis=1) <= 0).any(axis=1)))
+    _, empty, empty_bad, _ = _sorted_rows(cols[:0])
+    assert empty.shape == (0, w) and empty_bad.size == 0

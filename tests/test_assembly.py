@@ -7,7 +7,8 @@ import pytest
 from petsc4py import PETSc
 
 from conftest import assert_jacobian_matches_finite_differences
-from fcm_petsc.assembly import Discretisation, _sorted_rows, matrix_on_arrays
+from fcm_petsc.assembly import (_CHUNK_ROWS, Discretisation, _sorted_rows, matrix_on_arrays,
+                                value_writer)
 from fcm_petsc.lattice import Lattice
 from fcm_petsc.problem import Problem
 
@@ -69,6 +70,37 @@ def test_matrix_on_arrays_refuses_a_column_named_twice():
     cols = np.array([[0, 0]], dtype=PETSc.IntType)
     with pytest.raises(ValueError, match="one column twice"):
         matrix_on_arrays(lambda: [(rows, cols)], 2, (0, 1), (0, 1), PETSc.COMM_SELF)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_matrix_on_arrays_puts_every_entry_of_its_blocks_in_its_place(seed):
+    """Blocks of several widths, most rows sharing one column order, some shuffled, some with
+    unused entries (-1), one block longer than a chunk: the assembled matrix holds exactly
+    each block's entries, copied (so equal to the bit)."""
+    rng = np.random.default_rng(seed)
+    n, width = _CHUNK_ROWS + 9000, 6
+    order = rng.permutation(n).astype(PETSc.IntType)
+    blocks = []
+    for rows, w in ((order[:_CHUNK_ROWS + 5000], 6), (order[_CHUNK_ROWS + 5000:], 3)):
+        cols = (rows[:, None] + rng.permutation(7)[:w] * 11) % n      # a shared order
+        shuffled = rng.random(rows.size) < 0.1
+        cols[shuffled] = rng.permuted(cols[shuffled], axis=1)
+        cols[rng.random(cols.shape) < 0.05] = -1
+        blocks.append((rows, cols.astype(PETSc.IntType)))
+    V = rng.random((n, width))
+    A = matrix_on_arrays(lambda: blocks, width, (0, n), (0, n), PETSc.COMM_SELF)
+    value_writer(A)(0, V)
+    A.assemble()
+    rows = np.concatenate([np.repeat(r, c.shape[1]) for r, c in blocks])
+    cols = np.concatenate([c.ravel() for _, c in blocks])
+    values = np.concatenate([V[:blocks[0][0].size, :6].ravel(), V[blocks[0][0].size:, :3].ravel()])
+    used = cols >= 0
+    rows, cols, values = rows[used], cols[used], values[used]
+    by_row_then_column = np.lexsort((cols, rows))
+    indptr, indices, data = A.getValuesCSR()
+    assert np.array_equal(np.diff(indptr), np.bincount(rows, minlength=n))
+    assert np.array_equal(indices, cols[by_row_then_column])
+    assert np.array_equal(data, values[by_row_then_column])
 
 
 @pytest.mark.parametrize("seed", range(5))

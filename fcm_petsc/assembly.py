@@ -313,12 +313,13 @@ _ARRAYS = "fcm_csr_arrays"
 
 def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]]], width: int,
                      row_range: tuple[int, int], col_range: tuple[int, int],
-                     comm: PETSc.Comm) -> PETSc.Mat:
+                     comm: PETSc.Comm, values: np.ndarray | None = None) -> PETSc.Mat:
     """An AIJ matrix with exactly the nonzeros ``(rows[i], cols[i, :])`` of each block
     ``(rows, cols)`` that ``blocks()`` yields (global indices, each of this rank's rows in one
     block, cols < 0 ignored), built on value arrays of its own that :func:`value_writer`
     writes.  ``blocks`` is called twice (to count, then to fill), so that one block at a
-    time exists.
+    time exists.  Given ``values`` (the whole array ``V`` below), the matrix is written and
+    assembled at once and keeps no value positions (it is not written again).
 
     The blocks are the rows of a value array ``V`` of ``width`` columns, in order (a block
     of ``w`` columns in ``V``'s first ``w``).  The matrix is MatCreateMPIAIJWithSplitArrays
@@ -351,8 +352,12 @@ def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]
     size = ((n_rows, None), (c1 - c0, None))
     A = PETSc.Mat().createAIJWithArrays(size, csr[0] if comm.getSize() == 1 else tuple(csr),
                                         comm=comm)
-    A.setAttr(_ARRAYS, (scatter, buffer, width, csr))    # PETSc holds pointers into them
     A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+    if values is not None:
+        _scatter(scatter, 0, values, buffer)
+        scatter = None
+        A.assemble()
+    A.setAttr(_ARRAYS, (scatter, buffer, width, csr))    # PETSc holds pointers into them
     return A
 
 
@@ -450,30 +455,21 @@ def value_writer(A: PETSc.Mat) -> Callable[[int, np.ndarray], None]:
     """``write(at, V)``: put the entries ``V`` (rows ``at`` on of the value array) into the
     values of ``A``, a :func:`matrix_on_arrays` matrix; ``A.assemble()`` after the last."""
     scatter, buffer, width, _ = A.getAttr(_ARRAYS)
+    if scatter is None:
+        raise ValueError("a matrix made with its values is not written again")
 
     def write(at: int, V: np.ndarray) -> None:
-        flat = V.reshape(-1)
-        start = at * width
-        # in chunks: the scatter converts its indices to intp, 8 bytes per entry
-        for i in range(0, flat.size, _CHUNK_ENTRIES):
-            part = flat[i:i + _CHUNK_ENTRIES]
-            buffer[scatter[start + i:start + i + part.size]] = part
+        _scatter(scatter, at * width, V, buffer)
     return write
 
 
-def preallocated_aij(blocks: Iterable[tuple[np.ndarray, np.ndarray]],
-                     row_range: tuple[int, int], col_range: tuple[int, int],
-                     comm: PETSc.Comm) -> PETSc.Mat:
-    """An AIJ matrix with exactly the nonzeros ``(rows[i], cols[i, :])`` of each block
-    ``(rows, cols)`` (global indices, cols < 0 ignored).
-
-    The blocks' ``rows`` are this rank's global rows (each once), ``row_range`` /
-    ``col_range`` the rank's ownership ranges of rows and of columns.
-    """
-    n_rows, n_cols = row_range[1] - row_range[0], col_range[1] - col_range[0]
-    d_nnz, o_nnz = _row_counts(blocks, row_range, col_range).astype(PETSc.IntType)
-    return PETSc.Mat().createAIJ(size=((n_rows, None), (n_cols, None)), nnz=(d_nnz, o_nnz),
-                                 comm=comm)
+def _scatter(positions: np.ndarray, start: int, V: np.ndarray, buffer: np.ndarray) -> None:
+    """``buffer[positions[start:start + V.size]] = V`` (``V`` row-major), in chunks: the
+    scatter converts its indices to intp, 8 bytes per entry."""
+    flat = V.reshape(-1)
+    for i in range(0, flat.size, _CHUNK_ENTRIES):
+        part = flat[i:i + _CHUNK_ENTRIES]
+        buffer[positions[start + i:start + i + part.size]] = part
 
 
 def _row_counts(blocks: Iterable[tuple[np.ndarray, np.ndarray]], row_range: tuple[int, int],
@@ -484,10 +480,11 @@ def _row_counts(blocks: Iterable[tuple[np.ndarray, np.ndarray]], row_range: tupl
     counts = np.zeros((2, row_range[1] - row_range[0]), dtype=np.int64)
     for rows, cols in blocks:
         rows = rows - row_range[0]
-        counts[0, rows] = _count_columns(_in_range(cols, *col_range))
+        here = _count_columns(_in_range(cols, *col_range))
         valid = cols.shape[1] if cols.size == 0 or cols.min() >= 0 else \
             _count_columns(cols >= 0)
-        counts[1, rows] = valid - counts[0, rows]
+        counts[0, rows] = here
+        counts[1, rows] = valid - here
     return counts
 
 

@@ -53,7 +53,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from . import events
-from .assembly import Discretisation, preallocated_aij
+from .assembly import Discretisation, matrix_on_arrays
 from .lattice import Lattice
 from .model import NDIR
 from .options import GALERKIN_SMOOTHER_PREFIX
@@ -138,22 +138,20 @@ def interpolation(coarse: Lattice, fine: Lattice) -> PETSc.Mat:
         single = single | dead
     wa = np.where(single, 1.0, np.where(corner, 1.5, 0.5))
     wb = np.where(single, 0.0, np.where(corner, -0.5, 0.5))
-    node_a = coarse.local_index(ja, ia)
-    node_b = coarse.local_index(jb, ib)
-    rows, cols, vals = [], [], []
-    for k in range(NDIR):
-        rows.append(fine.global_dof(fine.owned, k))
-        ca = coarse.global_dof(node_a, k)
-        cb = np.where(single, -1, coarse.global_dof(node_b, k))
-        cols.append(np.stack([ca, cb], axis=1))
-        vals.append(np.stack([wa, wb], axis=1))
-    rows = np.concatenate(rows).astype(PETSc.IntType)
-    cols = np.concatenate(cols).astype(PETSc.IntType)
-    vals = np.concatenate(vals)
-    P = preallocated_aij([(rows, cols)], fine.dof_range, coarse.dof_range, fine.da.getComm())
-    P.setValuesRCV(rows[:, None], cols, vals[:, None, :])
-    P.assemble()
-    return P
+    # the rows that take one coarse node, then those that take two (no unused entries)
+    a = coarse.global_nodes[coarse.local_index(ja, ia)]
+    b = coarse.global_nodes[coarse.local_index(jb, ib)]
+    fine_nodes = fine.global_nodes[fine.owned]
+    one, two = np.flatnonzero(single), np.flatnonzero(~single)
+    blocks, values = [], []
+    for rows, nodes in ((one, [a[one]]), (two, [a[two], b[two]])):
+        weights = np.stack([wa[rows], wb[rows]], axis=1)    # (a one-node row's b: unused)
+        for k in range(NDIR):
+            blocks.append((NDIR * fine_nodes[rows] + k,
+                           np.stack([NDIR * n + k for n in nodes], axis=1)))
+            values.append(weights)
+    return matrix_on_arrays(lambda: blocks, 2, fine.dof_range, coarse.dof_range,
+                            fine.da.getComm(), values=np.concatenate(values))
 
 
 class LatticeMultigrid:

@@ -62,9 +62,8 @@ class Lattice:
         (gxs, gxe), (gys, gye) = da.getGhostRanges()
         self.block = Block(xs, xe, ys, ye)
         self.ghost = Block(gxs, gxe, gys, gye)
-        self.lgmap = da.getLGMap().getIndices()
         #: ghosted-local node -> global (PETSc-ordered) node; dof k of node n is 6 n + k
-        self.global_nodes = self.lgmap[::NDIR] // NDIR
+        self.global_nodes = da.getLGMap().getIndices()[::NDIR] // NDIR
         probe = da.createGlobalVec()
         self.dof_range = probe.getOwnershipRange()
         probe.destroy()
@@ -104,7 +103,7 @@ class Lattice:
 
     def global_dof(self, local_node: np.ndarray, k: np.ndarray | int) -> np.ndarray:
         """Global (PETSc-ordered) index of dof ``k`` at ghosted-local node ``local_node``."""
-        return self.lgmap[np.asarray(local_node) * NDIR + k]
+        return NDIR * self.global_nodes[np.asarray(local_node)] + k
 
     @property
     def n_owned(self) -> int:

@@ -83,6 +83,16 @@ def test_jacobian_matches_finite_differences_and_one_rank(split, case):
     assert A.getInfo()["nz_used"] == As.getInfo()["nz_used"]
 
 
+@pytest.mark.parametrize("periodic", [False, True])
+def test_the_patterns_global_numbering_is_the_dmdas(split, periodic):
+    """The patterns number dof k of node n as 6 n + k, n the node's global number
+    (``Lattice.global_nodes``): PETSc's local-to-global map of the DMDA, ghosts and a
+    periodic seam included."""
+    L = split_lattice(split, SHAPES, spacing=0.5, periodic=periodic)
+    dofs = L.global_dof(np.arange(L.global_nodes.size)[:, None], np.arange(6)).ravel()
+    assert_on_every_rank(np.array_equal(dofs, L.da.getLGMap().getIndices()))
+
+
 def test_reassembly_reaches_the_preconditioner(split):
     """The matrix holds its values in arrays that ``assemble_jacobian`` overwrites: a second
     assembly at another state must equal a fresh matrix there, and a block-Jacobi LU set up

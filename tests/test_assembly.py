@@ -103,6 +103,18 @@ def test_matrix_on_arrays_puts_every_entry_of_its_blocks_in_its_place(seed):
     assert np.array_equal(data, values[by_row_then_column])
 
 
+def test_a_matrix_made_with_its_values_holds_them_and_is_not_written_again():
+    """The transfers are made with their values and keep no value positions: asking for a
+    writer fails in a statement, not with an index error."""
+    rows = np.array([0, 1], dtype=PETSc.IntType)
+    cols = np.array([[1, -1], [0, 1]], dtype=PETSc.IntType)
+    A = matrix_on_arrays(lambda: [(rows, cols)], 2, (0, 2), (0, 2), PETSc.COMM_SELF,
+                         values=np.array([[2.0, 9.0], [3.0, 4.0]]))
+    assert np.array_equal(A.getValues([0, 1], [0, 1]), [[0.0, 2.0], [3.0, 4.0]])
+    with pytest.raises(ValueError, match="not written again"):
+        value_writer(A)
+
+
 @pytest.mark.parametrize("seed", range(5))
 def test_rows_sorted_by_the_first_rows_order_are_those_of_a_stable_argsort(seed):
     """Rows that share the first row's column order (most of a pattern block), rows that do

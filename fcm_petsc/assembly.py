@@ -387,15 +387,15 @@ def _place(rows: np.ndarray, cols: np.ndarray, at: int, width: int,
     here = _in_range(cols, c0, c1)
     shared = _every_column(here)
     shared[bad] = False
-    fast = slice(None) if shared.all() else np.flatnonzero(shared)
+    other = np.flatnonzero(~shared)
+    fast = np.flatnonzero(shared) if other.size else slice(None)
     slot = starts[0, rows[fast]][:, None] + np.arange(w)
     columns[0][slot] = np.ascontiguousarray(cols[fast]) - c0     # (a row-major scatter)
     # V[i, first[j]] goes to slot j of its row: the value positions in V's column order
     positions = scatter.reshape(-1, width)[at:at + n]
     positions[fast, :w] = slot[:, np.argsort(first)]
-    if isinstance(fast, slice):
+    if not other.size:
         return
-    other = np.flatnonzero(~shared)
     order = np.tile(first, (other.size, 1))
     order[np.searchsorted(other, bad)] = bad_order
     rows, cols, here = rows[other], cols[other], here[other]

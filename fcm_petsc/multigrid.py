@@ -139,16 +139,14 @@ def interpolation(coarse: Lattice, fine: Lattice) -> PETSc.Mat:
     wa = np.where(single, 1.0, np.where(corner, 1.5, 0.5))
     wb = np.where(single, 0.0, np.where(corner, -0.5, 0.5))
     # the rows that take one coarse node, then those that take two (no unused entries)
-    a = coarse.global_nodes[coarse.local_index(ja, ia)]
-    b = coarse.global_nodes[coarse.local_index(jb, ib)]
-    fine_nodes = fine.global_nodes[fine.owned]
+    a, b = coarse.local_index(ja, ia), coarse.local_index(jb, ib)
     one, two = np.flatnonzero(single), np.flatnonzero(~single)
     blocks, values = [], []
     for rows, nodes in ((one, [a[one]]), (two, [a[two], b[two]])):
         weights = np.stack([wa[rows], wb[rows]], axis=1)    # (a one-node row's b: unused)
         for k in range(NDIR):
-            blocks.append((NDIR * fine_nodes[rows] + k,
-                           np.stack([NDIR * n + k for n in nodes], axis=1)))
+            blocks.append((fine.global_dof(fine.owned[rows], k),
+                           np.stack([coarse.global_dof(n, k) for n in nodes], axis=1)))
             values.append(weights)
     return matrix_on_arrays(lambda: blocks, 2, fine.dof_range, coarse.dof_range,
                             fine.da.getComm(), values=np.concatenate(values))

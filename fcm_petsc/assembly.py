@@ -353,6 +353,7 @@ def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]
     A = PETSc.Mat().createAIJWithArrays(size, csr[0] if comm.getSize() == 1 else tuple(csr),
                                         comm=comm)
     A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
+    A.setOption(PETSc.Mat.Option.NO_OFF_PROC_ENTRIES, True)   # (own rows only: no messages)
     if values is not None:
         _scatter(scatter, 0, values, buffer)
         scatter = None

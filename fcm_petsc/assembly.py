@@ -327,7 +327,8 @@ def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]
     off-diagonal values side by side in one buffer; each entry of ``V`` keeps the position
     of its nonzero in that buffer (one PETSc integer per entry; unused entries point past
     the nonzeros), so an assembly is a scatter, not an insertion, and ``V`` can be written
-    a block at a time.
+    a block at a time.  The matrix is marked MAT_NO_OFF_PROC_ENTRIES (each rank writes only
+    its own rows, so an assembly sends no messages; PETSc refuses another rank's entries).
     """
     n_rows = row_range[1] - row_range[0]
     c0, c1 = col_range
@@ -353,7 +354,7 @@ def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]
     A = PETSc.Mat().createAIJWithArrays(size, csr[0] if comm.getSize() == 1 else tuple(csr),
                                         comm=comm)
     A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
-    A.setOption(PETSc.Mat.Option.NO_OFF_PROC_ENTRIES, True)   # (own rows only: no messages)
+    A.setOption(PETSc.Mat.Option.NO_OFF_PROC_ENTRIES, True)
     if values is not None:
         _scatter(scatter, 0, values, buffer)
         scatter = None

@@ -9,6 +9,6 @@ __version__ = "0.1.0"
 
 
 def run(*args, **kwargs):
-    """Solve a scene and write its files: see :func:`fcm_petsc.runner.run`."""
-    from .runner import run as _run
+    """Solve a scene and write its files: see :func:`fcm_petsc.app.runner.run`."""
+    from .app.runner import run as _run
     return _run(*args, **kwargs)

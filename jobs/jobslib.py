@@ -155,7 +155,7 @@ def run_fcm(name: str, scene: Path, output: Path, log: Path, *, launcher: str, n
             heartbeat: float = 10.0) -> RunOutcome:
     """Run ``fcm-run scene -o output --overwrite`` under the launcher, teeing its output to
     ``log``; every ``heartbeat`` seconds print the latest Newton step line."""
-    cmd = [*launcher_command(launcher, nprocs), sys.executable, "-m", "fcm_petsc.cli",
+    cmd = [*launcher_command(launcher, nprocs), sys.executable, "-m", "fcm_petsc.app.cli",
            str(scene), "-o", str(output), "--overwrite", *petsc]
     env = dict(os.environ, **MPI_ENV)
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH", "")]))

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from fcm_petsc.layout import plain
+from fcm_petsc.files.layout import plain
 
 from .comparisons import WidthSeries, domain_size_change, layer_bases, superposition, width_series
 from .figures import response_figure, superposition_figure

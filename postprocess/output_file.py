@@ -1,6 +1,6 @@
 """Read and check one solver output file (HDF5), serially.
 
-The layout is `fcm_petsc.layout`'s (``docs/output.md``): fields ``P`` (nz, nx, 6), ``x``, ``z``
+The layout is `fcm_petsc.files.layout`'s (``docs/output.md``): fields ``P`` (nz, nx, 6), ``x``, ``z``
 and ``stress/*`` (nz, nx), the scene and provenance as root attributes, the solve's statistics
 in group ``solver``.  Lengths are in units of the mean free path λ, ``z`` is the depth below the
 surface (down), stresses in units with a·D·f* = 1, compression positive.  Any problem with a
@@ -17,9 +17,9 @@ from typing import Any
 import h5py
 import numpy as np
 
-from fcm_petsc import layout
-from fcm_petsc.geometry import ROW_FACTOR, node_coordinates
-from fcm_petsc.model import stress
+from fcm_petsc.files import layout
+from fcm_petsc.chains.geometry import ROW_FACTOR, node_coordinates
+from fcm_petsc.physics.model import stress
 
 
 class OutputFileError(Exception):

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fcm_petsc.geometry import ROW_FACTOR, lattice_interpolate
+from fcm_petsc.chains.geometry import ROW_FACTOR, lattice_interpolate
 
 from .elastic import elastic_normal_stress
 from .output_file import Load, OutputFile

@@ -1,4 +1,4 @@
-"""Synthetic output files in the solver's layout (`fcm_petsc.layout`) with a prescribed response.
+"""Synthetic output files in the solver's layout (`fcm_petsc.files.layout`) with a prescribed response.
 
 For tests and examples of the post-processing: the stresses are whatever the caller prescribes (for
 instance Flamant's or a Gaussian), not solutions of the model.  Written serially with h5py.
@@ -12,9 +12,9 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from fcm_petsc import layout
-from fcm_petsc.geometry import node_coordinates
-from fcm_petsc.model import DIRECTIONS, NDIR
+from fcm_petsc.files import layout
+from fcm_petsc.chains.geometry import node_coordinates
+from fcm_petsc.physics.model import DIRECTIONS, NDIR
 from fcm_petsc.scene import EFFECTS, Scene, scene_from_dict
 
 from .output_file import Load

@@ -49,7 +49,7 @@ def write_scene(tmp_path):
 
 def fcm_run(args, nprocs: int = 1, cwd=None, timeout=300) -> subprocess.CompletedProcess:
     """Run ``fcm-run`` (under ``mpirun -n nprocs`` when nprocs > 1); capture its output."""
-    cmd = [sys.executable, "-m", "fcm_petsc.cli", *map(str, args)]
+    cmd = [sys.executable, "-m", "fcm_petsc.app.cli", *map(str, args)]
     if nprocs > 1:
         cmd = ["mpirun", "-n", str(nprocs), *cmd]
     env = dict(os.environ, **MPI_ENV)

@@ -1,8 +1,8 @@
 """What the readers make of an output file, through their public entry points only.
 
 `readback` is what ``tests/data/schema1-readback.*`` recorded at commit 57908a2, before the
-output layout moved into ``fcm_petsc.layout``: ``postprocess.read_output`` (arrays, scene,
-solver statistics, provenance) and the initial guess ``fcm_petsc.initial.from_file`` fills in on
+output layout moved into ``fcm_petsc.files.layout``: ``postprocess.read_output`` (arrays, scene,
+solver statistics, provenance) and the initial guess ``fcm_petsc.chains.initial.from_file`` fills in on
 the file's own lattice and on one twice as fine (interpolated).  Run as a script it writes the
 reference files again: ``python tests/schema1_readback.py``.
 """
@@ -25,9 +25,9 @@ def readback(name: str) -> tuple[dict[str, np.ndarray], dict]:
     petsc4py.init([])
     from petsc4py import PETSc
 
-    from fcm_petsc.initial import from_file
-    from fcm_petsc.lattice import Lattice
-    from fcm_petsc.problem import Problem
+    from fcm_petsc.chains.initial import from_file
+    from fcm_petsc.chains.lattice import Lattice
+    from fcm_petsc.chains.problem import Problem
     from fcm_petsc.scene import load_scene
     from postprocess import read_output
 

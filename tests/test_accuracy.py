@@ -1,7 +1,7 @@
 """Observed order of the scheme against the exact linearised solution (p4pdes style).
 
 A ``linearize = true`` response on an x-periodic slab is compared, node by node, with the
-Fourier-sum solution of :mod:`fcm_petsc.exact` on three grids; the scheme is second-order
+Fourier-sum solution of :mod:`fcm_petsc.verification.exact` on three grids; the scheme is second-order
 (trapezoidal integration along exact characteristics), so the order between the two finest
 must be at least 1.8.  Traction is well posed on the periodic slab (the κ = 0 mode is a
 linear-in-depth drift along stress-free uniform states, condition number ~3.8 × depth), so it
@@ -13,10 +13,11 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fcm_petsc import exact, geometry
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.problem import Problem
-from fcm_petsc.solver import solve
+from fcm_petsc.verification import exact
+from fcm_petsc.chains import geometry
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.chains.problem import Problem
+from fcm_petsc.solve.driver import solve
 
 WIDTH, DEPTH = 16.0, 4.0
 

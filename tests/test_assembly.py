@@ -7,10 +7,10 @@ import pytest
 from petsc4py import PETSc
 
 from conftest import assert_jacobian_matches_finite_differences
-from fcm_petsc.assembly import (_CHUNK_ROWS, Discretisation, _sorted_rows, matrix_on_arrays,
+from fcm_petsc.chains.assembly import (_CHUNK_ROWS, Discretisation, _sorted_rows, matrix_on_arrays,
                                 value_writer)
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.problem import Problem
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.chains.problem import Problem
 
 LOAD = SimpleNamespace(x=2.0, force=1.0, angle=70.0, width=0.6)
 CASES = [  # (surface, periodic, merging, linearized, scheme), on a 7 x 10 lattice

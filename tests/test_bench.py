@@ -149,7 +149,7 @@ def test_split_arguments_sends_unknown_options_to_petsc():
 # -- the numerics of the analysis (numpy only) --------------------------------------------------
 def test_common_points_are_nodes_of_every_halved_lattice():
     from fcm_petsc.bench import analysis
-    from fcm_petsc.geometry import ROW_FACTOR
+    from fcm_petsc.chains.geometry import ROW_FACTOR
     width, h0 = 4.0, 1.0
     points = analysis.common_points(width, h0, (1, 2, 3), periodic=False)
     for h in (1.0, 0.5, 0.25):
@@ -165,7 +165,7 @@ def test_common_points_are_nodes_of_every_halved_lattice():
 
 def test_off_node_sampling_is_exact_for_cubics():
     from fcm_petsc.bench import analysis
-    from fcm_petsc.geometry import ROW_FACTOR
+    from fcm_petsc.chains.geometry import ROW_FACTOR
     h, nz, nx = 0.3, 12, 20
     j, i = np.mgrid[0:nz, 0:nx]
     x, z = (i + 0.5 * (j % 2)) * h, j * h * ROW_FACTOR

@@ -36,7 +36,7 @@ def test_converged_run_writes_complete_files(write_scene, tmp_path):
 
 
 def f_directions():
-    from fcm_petsc.model import DIRECTIONS
+    from fcm_petsc.physics.model import DIRECTIONS
     return DIRECTIONS
 
 
@@ -135,7 +135,7 @@ def test_xdmf_sidecar_opens_in_vtk_with_the_fields(write_scene, tmp_path):
 
 
 def test_own_arguments_and_petsc_options_are_told_apart():
-    from fcm_petsc.cli import split_arguments
+    from fcm_petsc.app.cli import split_arguments
     own, petsc = split_arguments(["-snes_monitor", "s.toml", "-o", "x.h5", "-ksp_type", "gmres",
                                   "--overwrite", "-options_left", "--initial-guess=a.h5"])
     assert own == ["s.toml", "-o", "x.h5", "--overwrite", "--initial-guess=a.h5"]

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fcm_petsc import geometry
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.model import NDIR
-from fcm_petsc.problem import Problem
-from fcm_petsc.numerics import SCHEMES
+from fcm_petsc.chains import geometry
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.physics.model import NDIR
+from fcm_petsc.chains.problem import Problem
+from fcm_petsc.chains.numerics import SCHEMES
 from fcm_petsc.scene import parse_scene
-from fcm_petsc.solver import solve
+from fcm_petsc.solve.driver import solve
 
 
 def test_a_scene_without_numerics_gets_the_positive_scheme():
@@ -73,8 +73,8 @@ def test_coarser_lattices_standing_in_for_a_fine_one_keep_its_limiter():
     spacing 1 limited everywhere (θ = 2/3).  The multigrid's rediscretised levels and the
     grid-sequencing solves of a spacing-0.5 scene use θ(0.5 r): θ = ½ on them too (with their
     own h Newton from the background diverged on the spacing-1 lattice of a depth-100 scene)."""
-    from fcm_petsc.assembly import Discretisation
-    from fcm_petsc.multigrid import LatticeMultigrid
+    from fcm_petsc.chains.assembly import Discretisation
+    from fcm_petsc.chains.multigrid import LatticeMultigrid
     fine = Lattice(*geometry.lattice_shape(16.0, 8.0, 0.5, False), 0.5, False, PETSc.COMM_WORLD)
     problem = Problem(np.ones(NDIR), 1.0, True, False, "traction", ())
     U = np.ones((int(np.prod(fine.ghost.shape)), NDIR))

@@ -5,10 +5,13 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fcm_petsc import direct, geometry, model, provenance
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.problem import Problem
-from fcm_petsc.solver import SolveError, solve
+from fcm_petsc.solve import direct
+from fcm_petsc.chains import geometry
+from fcm_petsc.physics import model
+from fcm_petsc.files import provenance
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.chains.problem import Problem
+from fcm_petsc.solve.driver import SolveError, solve
 
 LOAD = (SimpleNamespace(x=8.0, force=1.0, angle=90.0, width=1.0),)
 

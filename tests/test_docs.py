@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from fcm_petsc.options import COARSE_PREFIX, FCM_OPTIONS
+from fcm_petsc.solve.options import COARSE_PREFIX, FCM_OPTIONS
 from fcm_petsc.scene import SceneError, parse_scene, scene_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -107,7 +107,7 @@ def test_fcm_options_named_in_the_docs_exist():
                 named.setdefault(name, page.relative_to(ROOT).as_posix())
     assert named, "the docs name no fcm_ option at all: the pattern is broken"
     unknown = {name: page for name, page in named.items() if name not in FCM_OPTIONS}
-    assert not unknown, f"options not in fcm_petsc.options.FCM_OPTIONS: {unknown}"
+    assert not unknown, f"options not in fcm_petsc.solve.options.FCM_OPTIONS: {unknown}"
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(ROOT).as_posix())

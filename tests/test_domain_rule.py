@@ -10,7 +10,7 @@ import csv
 import pytest
 
 from conftest import ROOT
-from fcm_petsc.bench import domain_rule
+from fcm_petsc.scene import domain_rule
 from fcm_petsc.scene import load_scene
 
 

@@ -6,11 +6,11 @@ import pytest
 from petsc4py import PETSc
 
 from conftest import fcm_run
-from fcm_petsc import events, options
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.problem import Problem
+from fcm_petsc.solve import events, options
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.chains.problem import Problem
 from fcm_petsc.scene import scene_from_dict
-from fcm_petsc.solver import solve
+from fcm_petsc.solve.driver import solve
 
 SCENE = {"domain": {"width": 10.0, "depth": 5.0, "spacing": 0.25},
          "model": {"effects": ["splitting", "merging"]},

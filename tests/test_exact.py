@@ -1,4 +1,4 @@
-"""Tests of the exact periodic-slab solutions of the linearised model (fcm_petsc.exact)."""
+"""Tests of the exact periodic-slab solutions of the linearised model (fcm_petsc.verification.exact)."""
 from __future__ import annotations
 
 import math
@@ -9,8 +9,8 @@ import pytest
 import scipy.integrate
 import scipy.linalg   # the independent checks below: installed by make test, never skipped
 
-from fcm_petsc import exact
-from fcm_petsc.model import DIRECTIONS, family_background, source_jacobian, stress
+from fcm_petsc.verification import exact
+from fcm_petsc.physics.model import DIRECTIONS, family_background, source_jacobian, stress
 
 NX, NZ = DIRECTIONS[:, 0], DIRECTIONS[:, 1]
 ISO = np.ones(6)

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from fcm_petsc import geometry, model
+from fcm_petsc.chains import geometry
+from fcm_petsc.physics import model
 
 
 def test_sizes_follow_the_conventions():

@@ -9,7 +9,7 @@ Measured on 20 x 10 domains at spacing 0.5 (the outcomes, not timings, are asser
   densities ≥ 0; the trapezoidal scheme turns negative at force 100 (h × loss rate ≫ 2
   under the load);
 * backgrounds A and B with q = 2 (q > 1) are ill-posed with the traction surface (modes
-  that carry no stress grow exponentially with depth; see fcm_petsc.exact): continuation
+  that carry no stress grow exponentially with depth; see fcm_petsc.verification.exact): continuation
   meets a negative state (below 1 % of the load for A).  With the inflow surface they are
   solved.
 """
@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from conftest import fcm_run
-from fcm_petsc import model
+from fcm_petsc.physics import model
 
 NORMAL = lambda x, f=1.0, w=1.0: (x, f, 90.0, w)   # noqa: E731
 
@@ -307,7 +307,7 @@ def test_a_step_norm_stop_at_a_large_residual_is_not_a_solution(write_scene, tmp
     """PETSc's trust-region Newton stops with CONVERGED_SNORM_RELATIVE when its steps become
     small; on background B with q = 2 under traction, which has no solution here (the line
     search ends with exit 3), it stopped at |F| = 1.47 (from about 1.5) and the run reported
-    exit 0.  Such a stop is a failure (fcm_petsc.solver.SNORM_RESIDUAL_DROP)."""
+    exit 0.  Such a stop is a failure (fcm_petsc.solve.driver.SNORM_RESIDUAL_DROP)."""
     r, a = outcome(write_scene, tmp_path, "-snes_type", "newtontr", "-fcm_continuation_steps",
                    "0", background='{family = "B", q = 2.0}', loads=(NORMAL(10.0),), **D)
     assert r.returncode == 4 and a is None, r.stderr

@@ -247,7 +247,7 @@ def test_depth_study_runs_end_to_end_and_writes_table_and_figure(tmp_path):
     rows = list(csv.DictReader(open(out / "depth_study.csv")))
     assert [round(float(row["H"])) for row in rows] == [2, 4]
     # no --aspect: the domain rule's width for the base of a layer to 1 % (8 H at H = 4)
-    from fcm_petsc.bench import domain_rule
+    from fcm_petsc.scene import domain_rule
     aspect = domain_rule.layer_box(4.0, 0.01).width / 4.0
     assert "the domain rule's for the base of a layer to 0.01" in r.stdout
     assert [float(row["width"]) for row in rows] == [2 * aspect, 4 * aspect]

@@ -1,4 +1,4 @@
-"""Load continuation's bookkeeping (``fcm_petsc.solver._continue_in_load``) on a model path.
+"""Load continuation's bookkeeping (``fcm_petsc.solve.driver._continue_in_load``) on a model path.
 
 The state is a density ``d(f) = 1 - f / zero`` at load fraction f (in every entry of a
 small vector); Newton "converges" exactly when the target is at most ``fold`` (no steady
@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fcm_petsc.diagnostics import first_zero
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.solver import SolveStats, _continue_in_load
+from fcm_petsc.chains.diagnostics import first_zero
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.solve.driver import SolveStats, _continue_in_load
 
 
 def run(fold: float, zero: float, done: float = 0.0, min_step: float = 1e-4,

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from fcm_petsc import model
+from fcm_petsc.physics import model
 
 
 @pytest.mark.parametrize("merging", [False, True])

@@ -4,13 +4,14 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fcm_petsc import events, geometry
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.assembly import Discretisation
-from fcm_petsc.multigrid import LatticeMultigrid, coarse_lattice, interpolation
-from fcm_petsc.problem import Problem
+from fcm_petsc.solve import events
+from fcm_petsc.chains import geometry
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.chains.assembly import Discretisation
+from fcm_petsc.chains.multigrid import LatticeMultigrid, coarse_lattice, interpolation
+from fcm_petsc.chains.problem import Problem
 from fcm_petsc.scene import scene_from_dict
-from fcm_petsc.solver import solve
+from fcm_petsc.solve.driver import solve
 
 
 def interpolate(fine: Lattice, func):

@@ -5,13 +5,13 @@ import pytest
 from petsc4py import PETSc
 
 from conftest import ROOT, fcm_run
-from fcm_petsc import options
+from fcm_petsc.solve import options
 from fcm_petsc.errors import OptionError, SolveError
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.options import FCM_OPTIONS, fcm_option
-from fcm_petsc.problem import Problem
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.solve.options import FCM_OPTIONS, fcm_option
+from fcm_petsc.chains.problem import Problem
 from fcm_petsc.scene import SceneError, parse_scene, scene_from_dict
-from fcm_petsc.solver import grid_sequence_levels, solve
+from fcm_petsc.solve.driver import grid_sequence_levels, solve
 
 
 @pytest.mark.parametrize("name, text, allowed", [
@@ -129,7 +129,7 @@ def test_usage_help_points_to_the_option_listing_and_the_exit_statuses():
 
 def test_options_page_matches_the_code():
     page = (ROOT / "docs" / "options.md").read_text()
-    assert page == options.markdown(), "regenerate: python -m fcm_petsc.options --markdown"
+    assert page == options.markdown(), "regenerate: python -m fcm_petsc.solve.options --markdown"
 
 
 # --- the grid-sequencing solves: depth as an argument, prefix fcm_coarse_ ------------------

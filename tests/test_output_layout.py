@@ -16,7 +16,7 @@ import pytest
 from conftest import ROOT, fcm_run
 from schema1_readback import DATA, FIXTURES, readback, reference
 
-from fcm_petsc import layout
+from fcm_petsc.files import layout
 from postprocess import read_output
 from postprocess.synthetic import write_response
 
@@ -138,7 +138,7 @@ def test_synthetic_files_have_the_whole_layout(tmp_path):
 
 
 def test_initial_guess_reader_refuses_an_incomplete_file(tmp_path):
-    from fcm_petsc.initial import InitialGuessError, from_file
+    from fcm_petsc.chains.initial import InitialGuessError, from_file
     path = tmp_path / "cut.h5"
     shutil.copy(DATA / f"{FIXTURES[0]}.h5", path)
     with h5py.File(path, "r+") as f:
@@ -150,7 +150,7 @@ def test_initial_guess_reader_refuses_an_incomplete_file(tmp_path):
 def test_docs_page_has_the_tables_of_the_code():
     page = (ROOT / "docs" / "output.md").read_text()
     assert layout.replace_generated(page) == page, \
-        "docs/output.md is stale: run python -m fcm_petsc.layout --markdown docs/output.md"
+        "docs/output.md is stale: run python -m fcm_petsc.files.layout --markdown docs/output.md"
 
 
 def test_plain_gives_builtin_values():

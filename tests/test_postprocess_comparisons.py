@@ -6,9 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from fcm_petsc.geometry import ROW_FACTOR
-from postprocess import (FLAMANT_WIDTH_FACTOR, Load, domain_size_change, flamant_stress,
-                         layer_bases, read_output, superposition)
+from fcm_petsc.chains.geometry import ROW_FACTOR
+from postprocess import FLAMANT_WIDTH_FACTOR, Load, domain_size_change, flamant_stress, layer_bases, read_output, superposition
 from postprocess.synthetic import write_response
 
 H = 0.25                          # lattice spacing (λ)

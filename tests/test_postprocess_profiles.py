@@ -6,11 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from fcm_petsc.geometry import ROW_FACTOR
-from fcm_petsc.model import family_background
-from postprocess import (FLAMANT_WIDTH_FACTOR, SAMPLES_PER_SPACING, Load, fit_line, flamant_stress,
-                         force_balance, force_plane_response, horizontal_response,
-                         lattice_interpolate, profile_stats, read_output, width_series)
+from fcm_petsc.chains.geometry import ROW_FACTOR
+from fcm_petsc.physics.model import family_background
+from postprocess import FLAMANT_WIDTH_FACTOR, SAMPLES_PER_SPACING, Load, fit_line, flamant_stress, force_balance, force_plane_response, horizontal_response, lattice_interpolate, profile_stats, read_output, width_series
 from postprocess.synthetic import write_response
 
 W, D, H = 40.0, 16.0, 0.25       # domain width, depth and lattice spacing of most fixtures (λ)

@@ -9,11 +9,11 @@ import pytest
 from petsc4py import PETSc
 
 from conftest import fcm_run
-from fcm_petsc import geometry
-from fcm_petsc.diagnostics import check
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.problem import Problem
-from fcm_petsc.solver import solve
+from fcm_petsc.chains import geometry
+from fcm_petsc.chains.diagnostics import check
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.chains.problem import Problem
+from fcm_petsc.solve.driver import solve
 
 
 def solved(width, depth, h, periodic, surface, force, angle=90.0, linearized=False,

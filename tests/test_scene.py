@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from fcm_petsc import model, scene
-from fcm_petsc.geometry import lattice_shape
-from fcm_petsc.problem import Problem
+from fcm_petsc.physics import model
+from fcm_petsc.scene import reading as scene
+from fcm_petsc.chains.geometry import lattice_shape
+from fcm_petsc.chains.problem import Problem
 from fcm_petsc.scene import (SceneError, estimate_memory_bytes, load_scene, parse_scene,
                              scene_from_dict)
 

@@ -20,7 +20,7 @@ def test_killed_run_leaves_the_old_file_untouched(write_scene, tmp_path, sig):
     scene = write_scene(width=80.0, depth=40.0, spacing=0.125, loads=((40.0, 1.0, 90.0, 1.0),))
     out = tmp_path / "run.h5"
     out.write_bytes(b"the user's earlier result")
-    cmd = ["mpirun", "-n", "2", sys.executable, "-m", "fcm_petsc.cli", str(scene), "-o", str(out),
+    cmd = ["mpirun", "-n", "2", sys.executable, "-m", "fcm_petsc.app.cli", str(scene), "-o", str(out),
            "--overwrite"]
     proc = subprocess.Popen(cmd, env=dict(os.environ, **MPI_ENV), stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL, text=True, start_new_session=True)

@@ -2,10 +2,10 @@
 grid-sequencing levels."""
 from petsc4py import PETSc
 
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.problem import Problem
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.chains.problem import Problem
 from fcm_petsc.scene import scene_from_dict
-from fcm_petsc.solver import solve
+from fcm_petsc.solve.driver import solve
 
 
 def resident_mb() -> float:

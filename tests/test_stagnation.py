@@ -5,11 +5,12 @@ import numpy as np
 import pytest
 from petsc4py import PETSc
 
-from fcm_petsc import geometry, multigrid, solver
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.problem import Problem
-from fcm_petsc.solver import SolveError, solve
-from fcm_petsc.stagnation import (FINISH_LINEAR, FINISH_PREDICTED, StagnationTest,
+from fcm_petsc.chains import geometry, multigrid
+from fcm_petsc.solve import driver as solver
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.chains.problem import Problem
+from fcm_petsc.solve.driver import SolveError, solve
+from fcm_petsc.solve.stagnation import (FINISH_LINEAR, FINISH_PREDICTED, StagnationTest,
                                   finishing_goal)
 
 

@@ -67,7 +67,7 @@ def test_a_target_without_rows_is_left_out_and_a_widening_gap_is_met():
 
 def test_report_of_a_partial_run(tmp_path):
     """Only the iteration study ran: its targets are there, the others left out."""
-    from fcm_petsc.bench.tables import write_csv
+    from fcm_petsc.files.csv_rows import write_csv
     write_csv(tmp_path / "iterations.csv",
               [dict(r, depth=5.0, width=10.0) for r in growth_rows((1.0, 1.1))])
     rows = report.report(tmp_path)

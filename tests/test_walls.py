@@ -18,14 +18,15 @@ import pytest
 from petsc4py import PETSc
 
 from conftest import assert_jacobian_matches_finite_differences, fcm_run
-from fcm_petsc import geometry, model
-from fcm_petsc.assembly import Discretisation
-from fcm_petsc.diagnostics import check
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.multigrid import coarse_lattice, interpolation
-from fcm_petsc.problem import Problem, load_profile
+from fcm_petsc.chains import geometry
+from fcm_petsc.physics import model
+from fcm_petsc.chains.assembly import Discretisation
+from fcm_petsc.chains.diagnostics import check
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.chains.multigrid import coarse_lattice, interpolation
+from fcm_petsc.chains.problem import Problem, load_profile
 from fcm_petsc.scene import SceneError, parse_scene
-from fcm_petsc.solver import solve
+from fcm_petsc.solve.driver import solve
 
 TIGHT = {"snes_rtol": "1e-12", "snes_atol": "1e-13", "ksp_rtol": "1e-12"}
 ROUND_OFF = 1e-10

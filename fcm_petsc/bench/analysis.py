@@ -17,7 +17,7 @@ from typing import Iterable, Sequence
 
 import numpy as np
 
-from ..geometry import ROW_FACTOR
+from ..chains.geometry import ROW_FACTOR
 
 _ON_NODE = 1e-9     # a coordinate within this many spacings of a node is that node
 

@@ -4,7 +4,7 @@ Two scenes of one physical size (``width`` x ``depth``, one normal Gaussian load
 standard deviation 1 λ at the centre):
 
 * ``periodic``: linearised about the isotropic background, x-periodic, traction surface: the
-  exact solution of :func:`fcm_petsc.exact.periodic_response` applies;
+  exact solution of :func:`fcm_petsc.verification.exact.periodic_response` applies;
 * ``normal``: the nonlinear problem with open sides and the traction surface (what a user
   solves): its reference is Richardson-extrapolated.
 
@@ -16,8 +16,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..geometry import ROW_FACTOR, lattice_shape
-from ..numerics import SCHEMES
+from ..chains.geometry import ROW_FACTOR, lattice_shape
+from ..chains.numerics import SCHEMES
 
 #: Solver configurations: name -> PETSc options (the scene's ``[solver]`` table).  ``mg`` is
 #: the default (FGMRES + the lattice multigrid, Newton with Eisenstat-Walker).

@@ -22,7 +22,7 @@ import sys
 import time
 from pathlib import Path
 
-from ..provenance import git_commit as _git_commit
+from ..files.provenance import git_commit as _git_commit
 from .studies import STUDIES
 
 STUDY_ORDER = STUDIES + ("report",)
@@ -37,7 +37,7 @@ USAGE = ("fcm-bench [STUDY ...] [--out DIR] [--quick] [--repeats N] [--time-limi
 
 def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
     """This program's arguments and PETSc's; a study name is never a PETSc option's value."""
-    from ..cli import split_arguments as split
+    from ..app.cli import split_arguments as split
     return split(argv, OWN_WITH_VALUE, OWN_FLAGS, lambda word: word in CHOICES)
 
 

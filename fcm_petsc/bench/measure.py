@@ -13,16 +13,16 @@ What is measured (and said in the report):
   lifetime peak (``getrusage`` ``ru_maxrss``) is recorded and ``memory_note`` says so.
 * ``load_start`` / ``load_end``: ``os.getloadavg()[0]`` (1-minute load) around the run; this
   job's own ranks count in it.
-* Before each run :func:`fcm_petsc.solver.free_dropped_objects` (which every solve also
+* Before each run :func:`fcm_petsc.solve.driver.free_dropped_objects` (which every solve also
   calls) frees what earlier runs left to Python's garbage collector, so runs do not inherit
   each other's memory.
 * Where the time went (means over the ranks), read from PETSc's log
   (``PetscLogEventGetPerfInfo``) in the run's stage and in the grid-sequencing stage: PETSc's
-  own events (``KSPSolve``, ``PCSetUp``, ...) and the core's (:mod:`fcm_petsc.events`): the
+  own events (``KSPSolve``, ``PCSetUp``, ...) and the core's (:mod:`fcm_petsc.solve.events`): the
   residual and the Jacobian's entries and assembly, ``_fine`` on the run's lattice and
   ``_coarse`` on every other (grid-sequencing lattices, multigrid levels), and the
   multigrid's coarse-operator update.
-* The solve is :func:`fcm_petsc.solver.solve` itself; the wall-clock limit is checked at
+* The solve is :func:`fcm_petsc.solve.driver.solve` itself; the wall-clock limit is checked at
   every Newton step through its ``on_step`` hook.
 
 A failing or diverging solver, a PETSc error or the wall-clock limit ends the run with a row
@@ -43,12 +43,12 @@ from typing import Any, Callable
 import numpy as np
 from petsc4py import PETSc
 
-from .. import events as fcm_events
-from .. import model
-from ..lattice import Lattice
-from ..problem import Problem
+from ..solve import events as fcm_events
+from ..physics import model
+from ..chains.lattice import Lattice
+from ..chains.problem import Problem
 from ..scene import scene_from_dict
-from ..solver import SolveError, free_dropped_objects, solve
+from ..solve.driver import SolveError, free_dropped_objects, solve
 
 #: PETSc events read after each run (inclusive times, this rank, every stage of a solve).
 EVENTS = ("SNESSolve", "SNESFunctionEval", "SNESJacobianEval", "SNESLineSearch", "KSPSolve",

@@ -12,7 +12,8 @@ from typing import Callable
 
 from . import analysis
 from .studies import STUDIES
-from .tables import markdown_table, num, pct, read_csv, write_csv, write_text
+from ..files.csv_rows import read_csv, write_csv
+from .tables import markdown_table, num, pct, write_text
 from .targets import TARGETS, Target
 
 #: Slack of the ≤ / ≥ comparisons: thresholds are decimal, measured ratios binary floats.

@@ -24,7 +24,7 @@
 # so a dependent job (--dependency=afterok:ID) runs only after a physical, converged solve.
 #
 # Memory: about 16 KiB per lattice node in total over all ranks (BYTES_PER_NODE in
-# fcm_petsc/scene.py; 6 unknowns per node); fcm-run refuses a scene that will not fit in the
+# fcm_petsc/scene/reading.py; 6 unknowns per node); fcm-run refuses a scene that will not fit in the
 # memory of the nodes it runs on.  More in docs/cluster.md.  PETSc is memory-bandwidth bound: choose ranks per node by measurement
 # (PETSc's `make streams`), often fewer than the cores.
 #
@@ -66,7 +66,7 @@ echo "fcm.sbatch: $scene -> $out; PETSc options: ${*:-none}"
 # Not `python -m mpi4py`: it would turn fcm-run's exit statuses 3-5 into an MPI_Abort at exit
 # (and lose them); fcm-run itself already calls MPI_Abort on an unexpected error on one rank, so
 # a failing rank ends the job instead of deadlocking the allocation.
-cmd=("$python" -m fcm_petsc.cli "$scene" -o "$out" "${overwrite[@]}" "$@")
+cmd=("$python" -m fcm_petsc.app.cli "$scene" -o "$out" "${overwrite[@]}" "$@")
 status=0
 case "$launcher" in
     srun)

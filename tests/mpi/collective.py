@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 from petsc4py import PETSc
 
-from fcm_petsc.lattice import Lattice
-from fcm_petsc.model import NDIR
+from fcm_petsc.chains.lattice import Lattice
+from fcm_petsc.physics.model import NDIR
 
 COMM = PETSc.COMM_WORLD
 MPI_COMM = COMM.tompi4py()

@@ -8,8 +8,8 @@ from petsc4py import PETSc
 
 from collective import (assert_on_every_rank, global_vec, owned_part, random_field,
                         serial_twin, split_lattice)
-from fcm_petsc.assembly import Discretisation
-from fcm_petsc.problem import Problem
+from fcm_petsc.chains.assembly import Discretisation
+from fcm_petsc.chains.problem import Problem
 
 # (nz, nx) at spacing 0.5 per split; PETSc's process grid follows the aspect ratio (asserted)
 SHAPES = {"rows": (25, 12), "columns": (9, 40), "both": (20, 20)}

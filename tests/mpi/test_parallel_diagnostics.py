@@ -1,11 +1,12 @@
-"""The checks of a solution on a split lattice (fcm_petsc.diagnostics) against the same
+"""The checks of a solution on a split lattice (fcm_petsc.chains.diagnostics) against the same
 numbers computed serially, with numpy, from the gathered field."""
 import numpy as np
 import pytest
 
 from collective import MPI_COMM, owned_part, split_lattice
-from fcm_petsc import geometry, model
-from fcm_petsc.diagnostics import NEGATIVE_TOLERANCE, check, first_zero, path_end
+from fcm_petsc.chains import geometry
+from fcm_petsc.physics import model
+from fcm_petsc.chains.diagnostics import NEGATIVE_TOLERANCE, check, first_zero, path_end
 
 SHAPES = {"rows": (31, 12), "columns": (9, 41), "both": (20, 20)}
 BACKGROUND = model.family_background("A", 0.5)      # σ_xz,bg ≠ 0: its subtraction shows

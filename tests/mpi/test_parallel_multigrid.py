@@ -8,10 +8,10 @@ from petsc4py import PETSc
 
 from collective import (assert_on_every_rank, global_vec, owned_part, random_field,
                         serial_twin, split_lattice)
-from fcm_petsc import geometry
-from fcm_petsc.assembly import Discretisation
-from fcm_petsc.multigrid import LatticeMultigrid, coarse_lattice, interpolation
-from fcm_petsc.problem import Problem
+from fcm_petsc.chains import geometry
+from fcm_petsc.chains.assembly import Discretisation
+from fcm_petsc.chains.multigrid import LatticeMultigrid, coarse_lattice, interpolation
+from fcm_petsc.chains.problem import Problem
 
 # (nz, nx) per split at spacing 0.25: an odd and an even number of columns (even: the last
 # node of every odd coarse row is one no fine node interpolates from; periodic lattices

@@ -13,7 +13,7 @@ centre, traction surface, isotropic background, default solver. Errors are max|e
 max|reference|.
 
 **(a) x-periodic slab, linearised**, against the exact solution \
-(`fcm_petsc.exact.periodic_response` at the lattice's depth). Nodal error: all six densities at \
+(`fcm_petsc.verification.exact.periodic_response` at the lattice's depth). Nodal error: all six densities at \
 every node; σzz error: the response σzz − bg at depths {depths}, each relative to its depth's \
 maximum, then the largest.
 

@@ -13,9 +13,10 @@ from petsc4py import PETSc
 
 from .. import analysis
 from ..cases import SOLVERS, Plan
-from ...provenance import available_memory_bytes
+from ...files.provenance import available_memory_bytes
 from ..measure import Printer, Run, run_case
-from ..tables import write_csv, write_text
+from ...files.csv_rows import write_csv
+from ..tables import write_text
 
 #: Share of the available memory a run may be predicted to need before it is skipped.
 MEMORY_SHARE = 0.7

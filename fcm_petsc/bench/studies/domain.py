@@ -27,11 +27,12 @@ import math
 
 import numpy as np
 
-from ...geometry import ROW_FACTOR, lattice_shape
-from ...numerics import SCHEMES
+from ...chains.geometry import ROW_FACTOR, lattice_shape
+from ...chains.numerics import SCHEMES
 from ..cases import DomainPlan, scene_dict, unknowns
 from ..measure import describe_run, gather_field, response_field
-from ..tables import markdown_table, num, pct, secs, write_csv
+from ...files.csv_rows import write_csv
+from ..tables import markdown_table, num, pct, secs
 from .. import analysis
 from .context import Bench
 

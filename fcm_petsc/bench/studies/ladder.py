@@ -11,8 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ... import exact, model
-from ...geometry import ROW_FACTOR
+from ...verification import exact
+from ...physics import model
+from ...chains.geometry import ROW_FACTOR
 from .. import analysis
 from ..cases import scene_dict, unknowns
 from ..measure import Run, allmax, describe_run, gather_field, response_field

@@ -6,7 +6,8 @@ import math
 import numpy as np
 
 from .. import analysis, figures
-from ..tables import markdown_table, num, pct, secs, write_csv
+from ...files.csv_rows import write_csv
+from ..tables import markdown_table, num, pct, secs
 from .context import Bench
 from .ladder import ladder_rows, run_ladder, save_samples
 

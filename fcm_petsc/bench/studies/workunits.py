@@ -6,11 +6,11 @@ import time
 
 import numpy as np
 
-from ...lattice import Lattice
-from ...options import solver_options
-from ...problem import Problem
+from ...chains.lattice import Lattice
+from ...solve.options import solver_options
+from ...chains.problem import Problem
 from ...scene import scene_from_dict
-from ...solver import NewtonSolver
+from ...solve.driver import NewtonSolver
 from .. import figures
 from ..cases import scene_dict, unknowns
 from ..measure import allmax, breakdown
@@ -20,7 +20,7 @@ from .context import Bench
 NOTE = """\
 Normal-load scene, second-order scheme, default solver, {ranks} rank(s). 'residual' is one \
 evaluation and 'Jacobian' one assembly as the solver's callbacks do them \
-(`fcm_petsc.solver.NewtonSolver.residual` and `.assemble_jacobian`: ghost update, numpy, copy \
+(`fcm_petsc.solve.driver.NewtonSolver.residual` and `.assemble_jacobian`: ghost update, numpy, copy \
 or insertion and assembly), each the median of repeated calls at a perturbed background state. \
 'solve / residual': the wall time of the whole `solve()` (grid sequencing included) in \
 residuals. Shares of that wall time: outside every SNESSolve (lattices, discretisations, \

@@ -7,7 +7,7 @@ the rows below.  On a periodic slab every row carries it (round-off, for the tra
 scheme); with open sides the side walls take the rest, reported as ``wall_force``.
 
 Each function works on this rank's owned block and reduces over the communicator, so every
-rank gets the same answer.  Inactive nodes (:func:`fcm_petsc.geometry.inactive`) are left
+rank gets the same answer.  Inactive nodes (:func:`fcm_petsc.chains.geometry.inactive`) are left
 out, whatever they hold; row sums use the lattice's row weights (½ on side walls).
 """
 from __future__ import annotations
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from mpi4py import MPI
 
-from . import model
+from ..physics import model
 from .lattice import Lattice
 
 #: A density below ``-NEGATIVE_TOLERANCE · max(1, max P)`` is negative beyond round-off.

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .tables import read_csv
+from ..files.csv_rows import read_csv
 
 RULE_FILE = Path(__file__).with_name("data") / "domain_rule.csv"
 ERRORS_FILE = Path(__file__).with_name("data") / "domain_errors.csv"

@@ -22,9 +22,10 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from . import model, provenance
+from ..physics import model
+from ..files import provenance
 from .options import fcm_option
-from .problem import Problem
+from ..chains.problem import Problem
 
 #: Share of the available memory MUMPS may take (the rest: the Jacobian, vectors, Python).
 MEMORY_SHARE = 0.8

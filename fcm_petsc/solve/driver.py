@@ -1,9 +1,9 @@
 """SNES / KSP / PC set-up and the solve of one scene.
 
-Defaults are set in code (:mod:`fcm_petsc.options`), then ``setFromOptions`` so the scene's
+Defaults are set in code (:mod:`fcm_petsc.solve.options`), then ``setFromOptions`` so the scene's
 ``[solver]`` table and the command line win.  With ``-pc_type mg`` (the default) the
 preconditioner is geometric multigrid on the lattice hierarchy
-(:mod:`fcm_petsc.multigrid`).  A linear scene (no merging, or linearised) is solved by one
+(:mod:`fcm_petsc.chains.multigrid`).  A linear scene (no merging, or linearised) is solved by one
 linear solve with the operator assembled once (``-snes_type ksponly``).
 """
 from __future__ import annotations
@@ -18,16 +18,16 @@ import numpy as np
 from petsc4py import PETSc
 
 from . import events
-from .assembly import Discretisation
-from .diagnostics import first_zero, negative_density, path_end
+from ..chains.assembly import Discretisation
+from ..chains.diagnostics import first_zero, negative_density, path_end
 from .direct import background_grows, direct_failure, switch_to_direct
-from .lattice import Lattice
-from .multigrid import (KeptHierarchy, LatticeMultigrid, coarse_lattice, coarse_shape,
+from ..chains.lattice import Lattice
+from ..chains.multigrid import (KeptHierarchy, LatticeMultigrid, coarse_lattice, coarse_shape,
                         interpolation)
-from .errors import SolveError, UnphysicalPathError
+from ..errors import SolveError, UnphysicalPathError
 from .options import (COARSE_PREFIX, coarse_options, fcm_option, options_in_force,
                       solver_options, unused_options)
-from .problem import Problem
+from ..chains.problem import Problem
 from .stagnation import StagnationTest, finishing_goal
 
 SNES_REASONS = {v: k for k, v in vars(PETSc.SNES.ConvergedReason).items() if k.isupper()}
@@ -427,7 +427,7 @@ def solve_scheme(problem: Problem, lattice: Lattice, scene_options: dict[str, st
     solve's, unless ``-fcm_continuation_resume`` is 0.  The SNES, KSP and PC read their options
     with ``options_prefix``.  ``log`` and ``on_step``: as for :class:`NewtonSolver` (every
     solve of the grid sequencing gets them); ``limiter_spacing``: the h of the positive
-    scheme's θ (:class:`~fcm_petsc.assembly.Discretisation`), for a lattice standing in for
+    scheme's θ (:class:`~fcm_petsc.chains.assembly.Discretisation`), for a lattice standing in for
     a finer one.
     """
     started = time.perf_counter()
@@ -506,7 +506,7 @@ class NewtonSolver:
     """SNES on one lattice: the discretisation, its Jacobian, the multigrid and the callbacks.
 
     Build it while the solver options are in force (:func:`solve` does, inside
-    :func:`~fcm_petsc.options.solver_options`): ``setFromOptions`` reads them, under the
+    :func:`~fcm_petsc.solve.options.solver_options`): ``setFromOptions`` reads them, under the
     options ``prefix``.  :meth:`solve` runs Newton, with load continuation where it fails at the
     full load, and returns the :class:`Solution`.
 
@@ -514,7 +514,7 @@ class NewtonSolver:
     every Newton step after its line, on every rank (it may raise to end the solve: the
     exception leaves ``snes.solve``).  ``stats`` fills as the solve goes.  ``below``: the
     hierarchy a grid-sequencing solve on the lattice of twice the spacing kept
-    (:meth:`~fcm_petsc.multigrid.LatticeMultigrid.keep`), which the multigrid takes over;
+    (:meth:`~fcm_petsc.chains.multigrid.LatticeMultigrid.keep`), which the multigrid takes over;
     a grid-sequencing solve that converged keeps its own so (``Solution.kept``,
     ``-fcm_mg_keep_hierarchy``).
     """

@@ -5,7 +5,7 @@ each dataset collectively (no gather onto one rank); with a serial h5py on one r
 same code writes through the default driver.  It is written under a hidden temporary name
 in the target directory and renamed only once complete (its ``complete`` attribute is the
 last thing written), so a failed or killed run never leaves a file that looks finished.
-What the files hold is `fcm_petsc.layout`'s.
+What the files hold is `fcm_petsc.files.layout`'s.
 """
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from . import layout
-from .errors import OutputError, OutputExistsError
+from ..errors import OutputError, OutputExistsError
 from .layout import RootAttributes, SolverAttributes, SolverSeries, sidecar_paths
 
 

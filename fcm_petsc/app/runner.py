@@ -15,18 +15,18 @@ import numpy as np
 import petsc4py
 from petsc4py import PETSc
 
-from . import __version__
-from .diagnostics import Diagnostics, check
-from .errors import EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, SceneError
-from .initial import from_file
-from .lattice import Lattice
-from .layout import RootAttributes, SolverAttributes, SolverSeries
-from .options import check_fcm_options
-from .output import check_writable, write
-from .problem import Problem
-from .provenance import available_memory_bytes, git_commit, ranks_on_node
-from .scene import Scene, estimate_memory_bytes, load_scene
-from .solver import SolveStats, solve
+from .. import __version__
+from ..chains.diagnostics import Diagnostics, check
+from ..errors import EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, SceneError
+from ..chains.initial import from_file
+from ..chains.lattice import Lattice
+from ..files.layout import RootAttributes, SolverAttributes, SolverSeries
+from ..solve.options import check_fcm_options
+from ..files.output import check_writable, write
+from ..chains.problem import Problem
+from ..files.provenance import available_memory_bytes, git_commit, ranks_on_node
+from ..scene import Scene, estimate_memory_bytes, load_scene
+from ..solve.driver import SolveStats, solve
 
 
 @dataclass

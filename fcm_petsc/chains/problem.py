@@ -2,7 +2,7 @@
 
 A :class:`Problem` knows which terms enter the equations (splitting, merging, or their
 linearisation about the background), what enters through the bottom and the sides, and
-what the surface prescribes.  The discretisation (:mod:`fcm_petsc.assembly`) asks it for
+what the surface prescribes.  The discretisation (:mod:`fcm_petsc.chains.assembly`) asks it for
 numbers and never names a scene.
 
 Surface rows are written in one form for both surface conditions: for the incoming chain
@@ -21,8 +21,8 @@ import math
 from dataclasses import dataclass
 import numpy as np
 
-from . import model
-from .uniform import carrying_state
+from ..physics import model
+from ..physics.uniform import carrying_state
 
 SQRT3 = math.sqrt(3.0)
 SURFACE_CHAINS = (4, 5)
@@ -39,7 +39,7 @@ def net_force(loads) -> tuple[float, float]:
 def mean_load_state(background: np.ndarray, merge_weight: float, loads,
                     period: float) -> np.ndarray | None:
     """The uniform state carrying the background's stress plus the mean load ``F / period``
-    (None if there is no non-negative one): `fcm_petsc.uniform.carrying_state`."""
+    (None if there is no non-negative one): `fcm_petsc.physics.uniform.carrying_state`."""
     fx, fz = net_force(loads)
     return carrying_state(background, merge_weight, fz / period, fx / period)
 
@@ -124,7 +124,7 @@ class Problem:
 
     def source_bands(self, U: np.ndarray, k: int) -> np.ndarray:
         """``dS_k/dP_{k+o}`` for the offsets ``o`` of :meth:`coupled_offsets`, shape
-        ``U.shape[:-1] + (len(o),)`` (:func:`fcm_petsc.model.source_bands`)."""
+        ``U.shape[:-1] + (len(o),)`` (:func:`fcm_petsc.physics.model.source_bands`)."""
         if self.linearized:
             bands = model.source_bands(self.background, k, self.merge_weight, self.merging)
             return np.broadcast_to(bands, U.shape[:-1] + bands.shape)

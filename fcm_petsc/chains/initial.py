@@ -14,8 +14,9 @@ from typing import Callable
 import numpy as np
 from petsc4py import PETSc
 
-from . import geometry, layout
-from .errors import InitialGuessError
+from . import geometry
+from ..files import layout
+from ..errors import InitialGuessError
 from .lattice import Lattice
 from .problem import Problem
 

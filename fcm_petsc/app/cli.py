@@ -5,7 +5,7 @@ The program's own flags are taken out of the argument list; everything else goes
 ``-ksp_type``, ``-pc_type``, ``-log_view`` and every other PETSc option work.
 
 ``--initial-guess FILE`` starts Newton from an earlier output's densities.  ``-help`` (a
-PETSc option) lists PETSc's options and fcm-petsc's own (:mod:`fcm_petsc.options`).
+PETSc option) lists PETSc's options and fcm-petsc's own (:mod:`fcm_petsc.solve.options`).
 
 Exit statuses: :data:`fcm_petsc.errors.EXIT_STATUSES` (``docs/exit-codes.md``); every error
 is one line on standard error.
@@ -16,7 +16,7 @@ import argparse
 import sys
 from typing import Callable
 
-from .errors import EXIT_STATUSES, EXIT_UNPHYSICAL, FcmError, PetscError, SolveError
+from ..errors import EXIT_STATUSES, EXIT_UNPHYSICAL, FcmError, PetscError, SolveError
 
 USAGE = "fcm-run SCENE.toml [-o FILE] [--overwrite] [--initial-guess FILE] [PETSc options...]"
 OWN_WITH_VALUE = ("-o", "--output", "--initial-guess")
@@ -78,7 +78,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _version() -> str:
-    from . import __version__
+    from .. import __version__
     return f"fcm-run {__version__}"
 
 
@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
 
-    from .options import print_help
+    from ..solve.options import print_help
     from .runner import run
 
     comm = PETSc.COMM_WORLD

@@ -8,9 +8,9 @@ along each chain is exact and only the source is integrated, by the trapezoidal 
     F_k(r) = (U_k(r) - inflow_k) / h                               (enters through bottom / side)
     F_k(r) = (U_k(r) + γ U_m(r) - b_k(x)) / h                      (k = 4, 5 on the surface)
 
-(surface rows: see :mod:`fcm_petsc.problem`).  Rigid frictionless walls reflect chains
+(surface rows: see :mod:`fcm_petsc.chains.problem`).  Rigid frictionless walls reflect chains
 specularly, ``k → k'`` with ``k' = MIRROR_X[k]`` at a side wall and ``MIRROR_Z[k]`` at the
-bottom (:mod:`fcm_petsc.model`): the box is the fundamental domain of its mirror extension,
+bottom (:mod:`fcm_petsc.physics.model`): the box is the fundamental domain of its mirror extension,
 and the rows are that extension's scheme restricted to the box.  On a wall node (the
 bottom row; the even rows' first and last nodes) a chain entering through the wall takes
 the value of its outgoing mirror image there,
@@ -25,7 +25,7 @@ node itself: the transport row with the upstream state ``G = U(r)[MIRROR_X]``,
 
 A surface node on a side wall gets the mirror-symmetric part of its data, ``b_4 = b_5 =
 (b_4 + b_5)/2`` (σ_xz = 0 there: the wall takes the corner's share of a shear load), and the
-loads are normalised with the row-sum weights of :func:`fcm_petsc.geometry.row_weights`.
+loads are normalised with the row-sum weights of :func:`fcm_petsc.chains.geometry.row_weights`.
 The inactive nodes past the right wall get inflow rows (unit diagonal); no other row reads
 them.  At a corner the surface and the bottom take precedence over a side.
 
@@ -58,9 +58,10 @@ from typing import Callable, Iterable, Iterator
 import numpy as np
 from petsc4py import PETSc
 
-from . import events, geometry
+from ..solve import events
+from . import geometry
 from .lattice import Lattice
-from .model import MIRROR_X, MIRROR_Z, NDIR
+from ..physics.model import MIRROR_X, MIRROR_Z, NDIR
 from .problem import SURFACE_CHAINS, SURFACE_PARTNER, Problem
 from .numerics import SCHEMES
 
@@ -68,7 +69,7 @@ from .numerics import SCHEMES
 class Discretisation:
     """The scheme of the module docstring for one ``problem`` on one ``lattice``.
 
-    ``log_events``: the PETSc log events of its residual and Jacobian (:mod:`fcm_petsc.events`),
+    ``log_events``: the PETSc log events of its residual and Jacobian (:mod:`fcm_petsc.solve.events`),
     those of a solve's own operator by default, ``events.MG_LEVEL`` for a multigrid level.
     """
 
@@ -193,7 +194,7 @@ class Discretisation:
     def _pattern(self) -> Iterator[tuple[np.ndarray, np.ndarray]]:
         """The Jacobian's nonzeros block by block, in the row order of :meth:`jacobian_values`:
         ``(rows, cols)`` of shapes ``(n,)`` and ``(n, w)``, global dof indices ``6 · node +
-        chain`` (:attr:`~fcm_petsc.lattice.Lattice.global_nodes`: the nodes are numbered
+        chain`` (:attr:`~fcm_petsc.chains.lattice.Lattice.global_nodes`: the nodes are numbered
         first, 1/6 of the work of mapping every entry).  Made when needed and never stored
         (the columns alone are 40 bytes per row); every owned dof has one row.
         """

@@ -52,11 +52,11 @@ from dataclasses import dataclass
 import numpy as np
 from petsc4py import PETSc
 
-from . import events
+from ..solve import events
 from .assembly import Discretisation, matrix_on_arrays
 from .lattice import Lattice
-from .model import NDIR
-from .options import GALERKIN_SMOOTHER_PREFIX
+from ..physics.model import NDIR
+from ..solve.options import GALERKIN_SMOOTHER_PREFIX
 
 
 def coarse_shape(nz: int, nx: int, periodic: bool) -> tuple[int, int] | None:

@@ -20,12 +20,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from fcm_petsc import model as fcm_model
-from fcm_petsc.errors import SceneError, one_line
-from fcm_petsc.geometry import ROW_FACTOR, lattice_shape
-from fcm_petsc.numerics import SCHEMES, SURFACES
-from fcm_petsc.options import FCM_OPTIONS
-from fcm_petsc.problem import mean_load_state, net_force
+from ..physics import model as fcm_model
+from ..errors import SceneError, one_line
+from ..chains.geometry import ROW_FACTOR, lattice_shape
+from ..chains.numerics import SCHEMES, SURFACES
+from ..solve.options import FCM_OPTIONS
+from ..chains.problem import mean_load_state, net_force
 
 #: Terms of the source ``S(P)`` a scene may switch on, in canonical order.
 EFFECTS = ("splitting", "merging")
@@ -58,7 +58,7 @@ class Domain:
     ``boundary`` what enters through an open bottom and open sides:
     ``"background"`` (the background's densities) or ``"mean-load"`` (traction surface,
     nonlinear model: those of the uniform state that carries the background's stress plus
-    the mean load, total force / `period`, see `fcm_petsc.uniform`).  On a periodic slab the
+    the mean load, total force / `period`, see `fcm_petsc.physics.uniform`).  On a periodic slab the
     field far below the loads is that state (every row carries the load), so there
     "mean-load" is the default when the loads are not zero; with open sides it is a choice
     of supports.
@@ -479,7 +479,7 @@ def _read_load(t: _Table, domain: Domain) -> Load:
 def _read_solver(source: str, table: Any) -> dict[str, str]:
     """``[solver]`` as PETSc options; nested tables are joined with ``_`` (Firedrake style).
 
-    Values of fcm-petsc's own options (`fcm_petsc.options.FCM_OPTIONS`) are checked here."""
+    Values of fcm-petsc's own options (`fcm_petsc.solve.options.FCM_OPTIONS`) are checked here."""
     if not isinstance(table, dict):
         raise SceneError(f"{source}: [solver]: must be a table, got {_kind(table)}")
     options: dict[str, str] = {}

@@ -1,7 +1,7 @@
 """The distributed triangular lattice: the one serial/parallel seam of fcm-petsc.
 
 A :class:`Lattice` owns a 2-D DMDA (x fastest, dof 6, box stencil of width 1) holding the
-rows of the triangular lattice of :mod:`fcm_petsc.geometry`, and precomputes, once, every
+rows of the triangular lattice of :mod:`fcm_petsc.chains.geometry`, and precomputes, once, every
 index array the residual, the Jacobian, the multigrid transfers and the output need:
 owned nodes, their upstream nodes along each chain direction (as local ghosted indices),
 which rows are boundary rows, and the local-to-global maps.  Nothing outside this module
@@ -15,7 +15,7 @@ import numpy as np
 from petsc4py import PETSc
 
 from . import geometry
-from .model import NDIR
+from ..physics.model import NDIR
 
 
 @dataclass(frozen=True)
@@ -38,7 +38,7 @@ class Lattice:
     multigrid hierarchy aligned across levels).  ``side_walls`` puts rigid walls at x = 0
     and x = (nx-1)·h, with the inactive nodes of :func:`geometry.inactive`;
     ``bottom_wall`` a rigid bottom on the last row (the scheme reflects chains there, see
-    :mod:`fcm_petsc.assembly`).
+    :mod:`fcm_petsc.chains.assembly`).
     """
 
     def __init__(self, nz: int, nx: int, spacing: float, periodic: bool,

@@ -1,12 +1,12 @@
 """Exact solutions of the linearised force chain model on an x-periodic slab (numpy only).
 
 Conventions are those of ``docs/model.md``: chain ``k`` travels along ``n_k = (n_kx, n_kz)``
-(:data:`fcm_petsc.model.DIRECTIONS`), ``z`` is the depth below the free surface (positive
+(:data:`fcm_petsc.physics.model.DIRECTIONS`), ``z`` is the depth below the free surface (positive
 downwards), lengths are in mean free paths λ, stresses in units with a·D·f* = 1.
 
 The perturbation ``p = P - P_bg`` of a uniform background ``P_bg`` solves
 
-    n_k · ∇p_k = (A p)_k,      A = dS/dP at P_bg  (:func:`fcm_petsc.model.source_jacobian`)
+    n_k · ∇p_k = (A p)_k,      A = dS/dP at P_bg  (:func:`fcm_petsc.physics.model.source_jacobian`)
 
 on ``0 <= x < W`` (periodic), ``0 <= z <= D``, with
 
@@ -39,9 +39,9 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from .model import DIRECTIONS, NDIR, is_uniform_solution, source_jacobian
-from .numerics import SURFACES
-from .problem import inflow_coefficient
+from ..physics.model import DIRECTIONS, NDIR, is_uniform_solution, source_jacobian
+from ..chains.numerics import SURFACES
+from ..chains.problem import inflow_coefficient
 
 __all__ = [
     "HORIZONTAL",
@@ -231,7 +231,7 @@ def mode_solution(kappa: float, z: Any, background: Any, merge_weight: float, me
     kappa : wavenumber κ (1/λ), any real value (κ = 0 included).
     z : depths (λ, downward) where the solution is wanted, in ``[0, depth]``.
     background, merge_weight, merging : the uniform state ``P_bg`` (must satisfy S = 0) and the
-        source-term switches of :mod:`fcm_petsc.model`.
+        source-term switches of :mod:`fcm_petsc.physics.model`.
     surface : ``"inflow"`` (``top_values = (p̂_4, p̂_5)`` at z = 0) or ``"traction"``
         (``top_values = (σ̂_zz, σ̂_xz)`` at z = 0, ``σ_ab = Σ_k n_ka n_kb p_k``).
     top_values : the two complex top data.

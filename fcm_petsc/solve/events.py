@@ -5,7 +5,7 @@ benchmark reads them back from PETSc's log.  They are registered when this modul
 imported, once per process (PETSc keeps one event per name).  Times are inclusive, as PETSc's
 are.
 
-Events of a discretised operator (:class:`~fcm_petsc.assembly.Discretisation`), one set for the
+Events of a discretised operator (:class:`~fcm_petsc.chains.assembly.Discretisation`), one set for the
 operator a Newton solve iterates with (prefix ``FCM``) and one for the rediscretised coarse
 levels of the lattice multigrid (prefix ``FCMMG``):
 
@@ -14,7 +14,7 @@ levels of the lattice multigrid (prefix ``FCMMG``):
   matrix's value arrays;
 * ``FCMJacInsert``: assembling the matrix.
 
-Events of the lattice multigrid (:class:`~fcm_petsc.multigrid.LatticeMultigrid`):
+Events of the lattice multigrid (:class:`~fcm_petsc.chains.multigrid.LatticeMultigrid`):
 
 * ``FCMMGSetUp``: building the hierarchy (coarse lattices, discretisations, transfers);
 * ``FCMMGUpdate``: its coarse operators at each Jacobian (rediscretised levels' Jacobians,

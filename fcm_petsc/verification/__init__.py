@@ -1,0 +1,1 @@
+"""Oracles for the tests and the benchmark: exact solutions of the linearised model."""

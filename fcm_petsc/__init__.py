@@ -5,7 +5,9 @@ them on first use, so ``import fcm_petsc`` stays cheap and never initialises PET
 """
 from __future__ import annotations
 
-__version__ = "0.1.0"
+from .version import __version__
+
+__all__ = ["__version__", "run"]
 
 
 def run(*args, **kwargs):

@@ -80,8 +80,8 @@ class ResourceError(FcmError):
 
 class SolveError(FcmError):
     """The nonlinear or linear solver did not converge; ``stats`` is the solve's
-    :class:`~fcm_petsc.solve.driver.SolveStats` (PETSc's reasons and the counts), ``path_point``
-    the :class:`~fcm_petsc.solve.driver.PathPoint` its load continuation left (another solve may
+    :class:`~fcm_petsc.solve.stats.SolveStats` (PETSc's reasons and the counts), ``path_point``
+    the :class:`~fcm_petsc.solve.continuation.PathPoint` its load continuation left (another solve may
     continue that loading path from it), or None."""
     exit_status = EXIT_NOT_CONVERGED
 

@@ -17,7 +17,7 @@ from fcm_petsc.verification import exact
 from fcm_petsc.chains import geometry
 from fcm_petsc.chains.lattice import Lattice
 from fcm_petsc.chains.problem import Problem
-from fcm_petsc.solve.driver import solve
+from fcm_petsc.chains.solver import solve
 
 WIDTH, DEPTH = 16.0, 4.0
 

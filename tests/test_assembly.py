@@ -7,8 +7,8 @@ import pytest
 from petsc4py import PETSc
 
 from conftest import assert_jacobian_matches_finite_differences
-from fcm_petsc.chains.assembly import (_CHUNK_ROWS, Discretisation, _sorted_rows, matrix_on_arrays,
-                                value_writer)
+from fcm_petsc.chains.assembly import Discretisation
+from fcm_petsc.solve.matrices import CHUNK_ROWS, _sorted_rows, matrix_on_arrays, value_writer
 from fcm_petsc.chains.lattice import Lattice
 from fcm_petsc.chains.problem import Problem
 
@@ -78,10 +78,10 @@ def test_matrix_on_arrays_puts_every_entry_of_its_blocks_in_its_place(seed):
     unused entries (-1), one block longer than a chunk: the assembled matrix holds exactly
     each block's entries, copied (so equal to the bit)."""
     rng = np.random.default_rng(seed)
-    n, width = _CHUNK_ROWS + 9000, 6
+    n, width = CHUNK_ROWS + 9000, 6
     order = rng.permutation(n).astype(PETSc.IntType)
     blocks = []
-    for rows, w in ((order[:_CHUNK_ROWS + 5000], 6), (order[_CHUNK_ROWS + 5000:], 3)):
+    for rows, w in ((order[:CHUNK_ROWS + 5000], 6), (order[CHUNK_ROWS + 5000:], 3)):
         cols = (rows[:, None] + rng.permutation(7)[:w] * 11) % n      # a shared order
         shuffled = rng.random(rows.size) < 0.1
         cols[shuffled] = rng.permuted(cols[shuffled], axis=1)

@@ -19,7 +19,7 @@ from fcm_petsc.physics.model import NDIR
 from fcm_petsc.chains.problem import Problem
 from fcm_petsc.chains.numerics import SCHEMES
 from fcm_petsc.scene import parse_scene
-from fcm_petsc.solve.driver import solve
+from fcm_petsc.chains.solver import solve
 
 
 def test_a_scene_without_numerics_gets_the_positive_scheme():
@@ -39,7 +39,7 @@ def both_schemes(width, depth, h, periodic, surface, linearized, angle, x0):
 def limiter_inactive(lattice, solution) -> bool:
     """θ = ½ on every edge at the converged state (on every rank)."""
     U = lattice.to_local(solution.U, lattice.da.createLocalVec())
-    local = all(np.all(np.asarray(solution.discretisation.theta(U, k)[0]) == 0.5)
+    local = all(np.all(np.asarray(solution.equations.discretisation.theta(U, k)[0]) == 0.5)
                 for k in range(NDIR))
     return bool(lattice.da.getComm().tompi4py().allreduce(local, op=min))
 

@@ -11,7 +11,8 @@ from fcm_petsc.physics import model
 from fcm_petsc.files import provenance
 from fcm_petsc.chains.lattice import Lattice
 from fcm_petsc.chains.problem import Problem
-from fcm_petsc.solve.driver import SolveError, solve
+from fcm_petsc.errors import SolveError
+from fcm_petsc.chains.solver import solve
 
 LOAD = (SimpleNamespace(x=8.0, force=1.0, angle=90.0, width=1.0),)
 
@@ -23,10 +24,10 @@ def lattice(width, depth, h, periodic):
 
 def test_only_the_zero_background_grows():
     zero = Problem(np.zeros(6), 1.0, False, False, "traction", ())
-    assert direct.background_grows(zero)                     # splitting alone: eigenvalue +1
-    assert direct.background_grows(Problem(np.zeros(6), 1.0, True, False, "traction", ()))
+    assert zero.background_grows                     # splitting alone: eigenvalue +1
+    assert Problem(np.zeros(6), 1.0, True, False, "traction", ()).background_grows
     for bg in (np.ones(6), model.family_background("A", 0.5), model.family_background("B", 2.0)):
-        assert not direct.background_grows(Problem(bg, 1.0, True, False, "traction", ()))
+        assert not Problem(bg, 1.0, True, False, "traction", ()).background_grows
 
 
 def test_a_failed_multigrid_solve_is_redone_with_lu():

@@ -10,7 +10,7 @@ from fcm_petsc.solve import events, options
 from fcm_petsc.chains.lattice import Lattice
 from fcm_petsc.chains.problem import Problem
 from fcm_petsc.scene import scene_from_dict
-from fcm_petsc.solve.driver import solve
+from fcm_petsc.chains.solver import solve
 
 SCENE = {"domain": {"width": 10.0, "depth": 5.0, "spacing": 0.25},
          "model": {"effects": ["splitting", "merging"]},

@@ -18,7 +18,7 @@ from fcm_petsc.chains import geometry
 from fcm_petsc.chains.diagnostics import check
 from fcm_petsc.chains.lattice import Lattice
 from fcm_petsc.chains.problem import Problem
-from fcm_petsc.solve.driver import solve
+from fcm_petsc.chains.solver import solve
 
 
 def row_forces(width, depth, h, periodic, angle, linearized=False):

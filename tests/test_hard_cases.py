@@ -307,7 +307,7 @@ def test_a_step_norm_stop_at_a_large_residual_is_not_a_solution(write_scene, tmp
     """PETSc's trust-region Newton stops with CONVERGED_SNORM_RELATIVE when its steps become
     small; on background B with q = 2 under traction, which has no solution here (the line
     search ends with exit 3), it stopped at |F| = 1.47 (from about 1.5) and the run reported
-    exit 0.  Such a stop is a failure (fcm_petsc.solve.driver.SNORM_RESIDUAL_DROP)."""
+    exit 0.  Such a stop is a failure (fcm_petsc.solve.newton.SNORM_RESIDUAL_DROP)."""
     r, a = outcome(write_scene, tmp_path, "-snes_type", "newtontr", "-fcm_continuation_steps",
                    "0", background='{family = "B", q = 2.0}', loads=(NORMAL(10.0),), **D)
     assert r.returncode == 4 and a is None, r.stderr

@@ -1,4 +1,5 @@
-"""Load continuation's bookkeeping (``fcm_petsc.solve.driver._continue_in_load``) on a model path.
+"""Load continuation's bookkeeping (``fcm_petsc.solve.continuation.continue_in_load``) on a model
+path.
 
 The state is a density ``d(f) = 1 - f / zero`` at load fraction f (in every entry of a
 small vector); Newton "converges" exactly when the target is at most ``fold`` (no steady
@@ -12,7 +13,26 @@ from petsc4py import PETSc
 
 from fcm_petsc.chains.diagnostics import first_zero
 from fcm_petsc.chains.lattice import Lattice
-from fcm_petsc.solve.driver import SolveStats, _continue_in_load
+from fcm_petsc.solve.config import SolverConfig
+from fcm_petsc.solve.continuation import continue_in_load
+from fcm_petsc.solve.stats import SolveStats
+
+
+class Checks:
+    """The path checks of the model: negative below zero, a fixed heading, the predictor
+    ``vanishing`` (None: none, NaN)."""
+
+    def __init__(self, vanishing):
+        self._vanishing = vanishing
+
+    def unphysical(self, x):
+        return "negative" if x.min()[1] < 0.0 else ""
+
+    def heading(self, a, b, fa, fb):
+        return f"heading from {fa:g} to {fb:g}"
+
+    def vanishing(self, states, fractions):
+        return np.nan if self._vanishing is None else self._vanishing(states, fractions)
 
 
 def run(fold: float, zero: float, done: float = 0.0, min_step: float = 1e-4,
@@ -38,12 +58,13 @@ def run(fold: float, zero: float, done: float = 0.0, min_step: float = 1e-4,
         before = PETSc.Vec().createSeq(3)
         before.set(1.0 - previous / zero)
         previous = (previous, before)
-    point = _continue_in_load(
-        attempt, start, X, stats, lambda line: None,
-        lambda x: "negative" if x.min()[1] < 0.0 else "",
-        lambda a, b, fa, fb: f"heading from {fa:g} to {fb:g}", min_step, done, vanishing,
-        first_step, previous, secant)
-    return tried, stats, X.max()[1], point
+    point = continue_in_load(attempt, Checks(vanishing), start, X, stats,
+                             SolverConfig(continuation_min_step=min_step), lambda line: None,
+                             done=done, first_step=first_step, previous=previous, secant=secant)
+    if point is None:
+        return tried, stats, X.max()[1], None
+    # (load, state, first increment, the state before it) as the point holds them
+    return tried, stats, X.max()[1], (point.load, point.U, point.first_step, point.previous)
 
 
 def test_a_path_that_turns_negative_hands_on_its_last_physical_state():

@@ -11,7 +11,7 @@ from fcm_petsc.chains.assembly import Discretisation
 from fcm_petsc.chains.multigrid import LatticeMultigrid, coarse_lattice, interpolation
 from fcm_petsc.chains.problem import Problem
 from fcm_petsc.scene import scene_from_dict
-from fcm_petsc.solve.driver import solve
+from fcm_petsc.chains.solver import solve
 
 
 def interpolate(fine: Lattice, func):

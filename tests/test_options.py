@@ -1,17 +1,20 @@
 """fcm-petsc's own options (typed, range-checked, listed by -help), the fcm_coarse_ prefix of
 the grid-sequencing solves, and the generated options page."""
 
+import numpy as np
 import pytest
 from petsc4py import PETSc
 
 from conftest import ROOT, fcm_run
 from fcm_petsc.solve import options
 from fcm_petsc.errors import OptionError, SolveError
+from fcm_petsc.chains.equations import ChainEquations
 from fcm_petsc.chains.lattice import Lattice
-from fcm_petsc.solve.options import FCM_OPTIONS, fcm_option
+from fcm_petsc.solve.config import FCM_OPTIONS, SolverConfig
 from fcm_petsc.chains.problem import Problem
 from fcm_petsc.scene import SceneError, parse_scene, scene_from_dict
-from fcm_petsc.solve.driver import grid_sequence_levels, solve
+from fcm_petsc.chains.solver import solve
+from fcm_petsc.solve.sequencing import grid_sequence_levels
 
 
 @pytest.mark.parametrize("name, text, allowed", [
@@ -48,19 +51,46 @@ def test_every_default_is_allowed_by_its_own_range():
         assert type(o.default) is o.kind and o.parse(str(o.default)) == o.default, o.name
 
 
-def test_reading_an_option_checks_it_and_names_option_value_and_range():
+def test_resolving_the_options_checks_them_and_names_option_value_and_range():
     db = PETSc.Options()
-    assert fcm_option("fcm_grid_sequence") == 1          # the table's default
+    assert SolverConfig.resolve().grid_sequence == 1          # the table's default
     db.setValue("fcm_grid_sequence", "-1")
     try:
         with pytest.raises(OptionError) as info:
-            fcm_option("fcm_grid_sequence")
+            SolverConfig.resolve()
         assert str(info.value) == "option -fcm_grid_sequence -1: must be an integer >= 0"
         assert info.value.exit_status == 2
         db.setValue("fcm_grid_sequence", "3")
-        assert fcm_option("fcm_grid_sequence") == 3
+        assert SolverConfig.resolve().grid_sequence == 3
     finally:
         db.delValue("fcm_grid_sequence")
+
+
+def test_the_command_line_wins_over_the_scene_and_the_scene_over_the_default():
+    db = PETSc.Options()
+    scene = {"fcm_grid_sequence": "2", "fcm_mg_coarse_lag": "5"}
+    db.setValue("fcm_grid_sequence", "3")
+    try:
+        config = SolverConfig.resolve(scene)
+    finally:
+        db.delValue("fcm_grid_sequence")
+    assert (config.grid_sequence, config.mg_coarse_lag, config.mg_max_levels) == (3, 5, 20)
+    assert config.given == {"fcm_grid_sequence": "3", "fcm_mg_coarse_lag": "5"}
+    # a grid-sequencing solve: its own prefix and continuation floor, the same values
+    coarse = config.for_grid_sequencing()
+    assert coarse.options_prefix == "fcm_coarse_" and coarse.grid_sequencing
+    assert (coarse.continuation_floor, config.continuation_floor) == (0.01, 1e-4)
+    assert coarse.grid_sequence == 3 and coarse.for_grid_sequencing() == coarse
+
+
+def test_the_configuration_fields_are_the_option_table():
+    """One place for each option: a field of SolverConfig for every -fcm_ option, with its
+    type and default, and nothing else an option."""
+    defaults = SolverConfig()
+    for name, option in FCM_OPTIONS.items():
+        value = getattr(defaults, name.removeprefix("fcm_"))
+        assert value == option.default and type(value) is option.kind, name
+    assert "fcm_options_prefix" not in FCM_OPTIONS and "fcm_given" not in FCM_OPTIONS
 
 
 GOOD = ('[domain]\nwidth = 10.0\ndepth = 5.0\nspacing = 0.5\n'
@@ -183,7 +213,8 @@ def test_grid_sequencing_goes_down_to_a_lattice_of_at_most_the_node_count(values
         db.setValue(name, value)
     try:
         lattice = Lattice(24, 41, 0.125, False, PETSc.COMM_WORLD)
-        assert grid_sequence_levels(lattice) == levels
+        equations = ChainEquations(lattice, Problem(np.ones(6), 1.0, True, False, "traction", ()))
+        assert grid_sequence_levels(equations, SolverConfig.resolve()) == levels
     finally:
         for name in values:
             db.delValue(name)

@@ -13,7 +13,7 @@ from fcm_petsc.chains import geometry
 from fcm_petsc.chains.diagnostics import check
 from fcm_petsc.chains.lattice import Lattice
 from fcm_petsc.chains.problem import Problem
-from fcm_petsc.solve.driver import solve
+from fcm_petsc.chains.solver import solve
 
 
 def solved(width, depth, h, periodic, surface, force, angle=90.0, linearized=False,

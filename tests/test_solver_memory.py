@@ -5,7 +5,7 @@ from petsc4py import PETSc
 from fcm_petsc.chains.lattice import Lattice
 from fcm_petsc.chains.problem import Problem
 from fcm_petsc.scene import scene_from_dict
-from fcm_petsc.solve.driver import solve
+from fcm_petsc.chains.solver import solve
 
 
 def resident_mb() -> float:
@@ -25,7 +25,7 @@ def test_repeated_solves_free_their_petsc_objects():
     for _ in range(8):
         lattice = Lattice(nz, nx, 0.25, False, PETSc.COMM_WORLD)
         solution = solve(problem, lattice, {})
-        solution.U.destroy()
+        solution.close()
         lattice.destroy()
         rss.append(resident_mb())
     # the leak kept ~7 MB per solve, 35 MB over the five solves compared; measured now: no

@@ -6,10 +6,11 @@ import pytest
 from petsc4py import PETSc
 
 from fcm_petsc.chains import geometry, multigrid
-from fcm_petsc.solve import driver as solver
+from fcm_petsc.solve import newton
 from fcm_petsc.chains.lattice import Lattice
 from fcm_petsc.chains.problem import Problem
-from fcm_petsc.solve.driver import SolveError, solve
+from fcm_petsc.errors import SolveError
+from fcm_petsc.chains.solver import solve
 from fcm_petsc.solve.stagnation import (FINISH_LINEAR, FINISH_PREDICTED, StagnationTest,
                                   finishing_goal)
 
@@ -109,7 +110,7 @@ def test_the_finishing_goal_keeps_the_solution_and_never_adds_newton_steps(monke
     def recorded(*args):
         goals.append(finishing_goal(*args))
         return goals[-1]
-    monkeypatch.setattr(solver, "finishing_goal", recorded)
+    monkeypatch.setattr(newton, "finishing_goal", recorded)
     for h in (0.25, 0.125):
         lat = lattice(16.0, 8.0, h)
         goals.clear()

@@ -26,7 +26,7 @@ from fcm_petsc.chains.lattice import Lattice
 from fcm_petsc.chains.multigrid import coarse_lattice, interpolation
 from fcm_petsc.chains.problem import Problem, load_profile
 from fcm_petsc.scene import SceneError, parse_scene
-from fcm_petsc.solve.driver import solve
+from fcm_petsc.chains.solver import solve
 
 TIGHT = {"snes_rtol": "1e-12", "snes_atol": "1e-13", "ksp_rtol": "1e-12"}
 ROUND_OFF = 1e-10
@@ -72,9 +72,8 @@ def test_isotropic_background_is_an_exact_solution_with_walls(side_walls, bottom
 
     rng = np.random.default_rng(3)
 
-    def perturbed(lattice, U):          # Newton must find its way back from here
-        lattice.owned_array(U, readonly=False)[...] = 1.0 + 0.2 * rng.random(
-            lattice.block.shape + (6,))
+    def perturbed(U):          # Newton must find its way back from here
+        L.owned_array(U, readonly=False)[...] = 1.0 + 0.2 * rng.random(L.block.shape + (6,))
     P, solution = densities(L, problem(surface=surface), initial=perturbed)
     assert solution.stats.newton_iterations > 0
     assert np.max(np.abs(P - 1.0)) < ROUND_OFF

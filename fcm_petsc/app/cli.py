@@ -14,49 +14,19 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Callable
-
 from ..errors import EXIT_STATUSES, EXIT_UNPHYSICAL, FcmError, PetscError, SolveError
+from ..solve import options
 
 USAGE = "fcm-run SCENE.toml [-o FILE] [--overwrite] [--initial-guess FILE] [PETSc options...]"
 OWN_WITH_VALUE = ("-o", "--output", "--initial-guess")
 OWN_FLAGS = ("--overwrite", "-h", "--help", "--version")
 
 
-def split_arguments(argv: list[str], with_value: tuple[str, ...] = OWN_WITH_VALUE,
-                    flags: tuple[str, ...] = OWN_FLAGS,
-                    own_word: Callable[[str], bool] = lambda w: w.endswith(".toml"),
-                    ) -> tuple[list[str], list[str]]:
-    """Separate a program's own arguments from PETSc's.
-
-    ``with_value`` options take the next word (or ``--name=value``), ``flags`` stand alone,
-    bare words are the program's; any other ``-option`` is PETSc's and takes the next word
-    as its value unless that word starts with ``-`` or ``own_word`` claims it (for fcm-run:
-    a ``.toml`` file, the scene).
-    """
-    own, petsc = [], []
-    i = 0
-    while i < len(argv):
-        a = argv[i]
-        name = a.split("=", 1)[0]
-        if name in with_value:
-            n = 1 if "=" in a else 2
-            own += argv[i:i + n]
-            i += n
-        elif a in flags:
-            own.append(a)
-            i += 1
-        elif a.startswith("-") and len(a) > 1:
-            petsc.append(a)
-            if i + 1 < len(argv) and not argv[i + 1].startswith("-") \
-                    and not own_word(argv[i + 1]):
-                petsc.append(argv[i + 1])
-                i += 1
-            i += 1
-        else:
-            own.append(a)
-            i += 1
-    return own, petsc
+def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
+    """fcm-run's own arguments and PETSc's; a ``.toml`` word is the scene, never an option's
+    value (:func:`fcm_petsc.solve.options.split_arguments`)."""
+    return options.split_arguments(argv, OWN_WITH_VALUE, OWN_FLAGS,
+                                   lambda word: word.endswith(".toml"))
 
 
 def parser() -> argparse.ArgumentParser:
@@ -78,7 +48,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def _version() -> str:
-    from .. import __version__
+    from ..version import __version__
     return f"fcm-run {__version__}"
 
 
@@ -91,12 +61,11 @@ def main(argv: list[str] | None = None) -> int:
     petsc4py.init([sys.argv[0]] + petsc_args)
     from petsc4py import PETSc
 
-    from ..solve.options import print_help
     from .runner import run
 
     comm = PETSc.COMM_WORLD
     if PETSc.Options().hasName("help"):
-        print_help(comm)
+        options.print_help(comm)
     try:
         result = run(args.scene, args.output, overwrite=args.overwrite,
                      initial_guess=args.initial_guess, comm=comm)

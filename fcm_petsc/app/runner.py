@@ -8,6 +8,7 @@ import os
 import sys
 import time
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 from typing import Callable
 
@@ -15,18 +16,19 @@ import numpy as np
 import petsc4py
 from petsc4py import PETSc
 
-from .. import __version__
+from ..version import __version__
 from ..chains.diagnostics import Diagnostics, check
 from ..errors import EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, SceneError
 from ..chains.initial import from_file
 from ..chains.lattice import Lattice
 from ..files.layout import RootAttributes, SolverAttributes, SolverSeries
-from ..solve.options import check_fcm_options
+from ..solve.config import SolverConfig
 from ..files.output import check_writable, write
 from ..chains.problem import Problem
 from ..files.provenance import available_memory_bytes, git_commit, ranks_on_node
 from ..scene import Scene, estimate_memory_bytes, load_scene
-from ..solve.driver import SolveStats, solve
+from ..chains.solver import solve
+from ..solve.stats import SolveStats
 
 
 @dataclass
@@ -68,7 +70,7 @@ def check_memory(scene: Scene, comm: PETSc.Comm) -> None:
     if available and need_per_rank * ranks_here > available:
         nz, nx = scene.domain.shape
         raise ResourceError(
-            f"{scene.source}: [domain] {nz} x {nx} nodes ({6 * nz * nx:,} unknowns) need about "
+            f"{scene.source}: [domain] {nz} x {nx} nodes ({scene.domain.unknowns:,} unknowns) need about "
             f"{need_per_rank * ranks_here / 2**30:.1f} GiB per node with {mpi.size} ranks, but "
             f"only {available / 2**30:.1f} GiB are available: use more nodes or a coarser spacing")
 
@@ -92,23 +94,21 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     comm = comm or PETSc.COMM_WORLD
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
-    check_fcm_options()
+    config = SolverConfig.resolve(scene.solver)
     path = output_path(scene, output)
     check_writable(path, overwrite)
     check_memory(scene, comm)
     nz, nx = scene.domain.shape
     problem = Problem.from_scene(scene)
-    initial = None if initial_guess is None else from_file(initial_guess, problem)
+    fill = None if initial_guess is None else from_file(initial_guess, problem)
     log(f"fcm-petsc {__version__}: {scene.source}: {nz} x {nx} lattice, spacing "
-        f"{scene.domain.spacing:g}, {6 * nz * nx:,} unknowns, {comm.getSize()} rank(s)")
-    lattice = Lattice(nz, nx, scene.domain.spacing, scene.domain.periodic, comm,
-                      side_walls=scene.domain.side_walls, bottom_wall=scene.domain.bottom_wall)
-    solution = solve(problem, lattice, scene.solver, initial=initial, log=log,
-                     scheme=scene.numerics.scheme)
+        f"{scene.domain.spacing:g}, {scene.domain.unknowns:,} unknowns, {comm.getSize()} rank(s)")
+    lattice = Lattice.for_domain(scene.domain, comm)
+    solution = solve(problem, lattice, scene.solver, log=log, scheme=scene.numerics.scheme,
+                     config=config, initial=None if fill is None else partial(fill, lattice))
     stats = solution.stats
     log(stats.multigrid)
     P = solution.densities()
-    P[lattice.inactive.reshape(lattice.block.shape)] = np.nan    # no point of the box
     diag = check(lattice, P, problem.background, problem.applied_force())
     write(path, lattice, P, _root_attributes(scene, problem, lattice, stats.options, initial_guess),
           _solver_attributes(stats, diag),

@@ -23,6 +23,7 @@ import time
 from pathlib import Path
 
 from ..files.provenance import git_commit as _git_commit
+from ..solve.options import split_arguments as split
 from .studies import STUDIES
 
 STUDY_ORDER = STUDIES + ("report",)
@@ -37,7 +38,6 @@ USAGE = ("fcm-bench [STUDY ...] [--out DIR] [--quick] [--repeats N] [--time-limi
 
 def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
     """This program's arguments and PETSc's; a study name is never a PETSc option's value."""
-    from ..app.cli import split_arguments as split
     return split(argv, OWN_WITH_VALUE, OWN_FLAGS, lambda word: word in CHOICES)
 
 
@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> int:
 def _record_invocation(out: Path, argv, todo, plan, ranks, started) -> None:
     """Append one line describing this invocation to ``runs.jsonl`` (provenance)."""
     from petsc4py import PETSc
-    from .. import __version__
+    from ..version import __version__
     entry = {"started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(started)),
              "seconds": round(time.time() - started, 1), "argv": argv, "studies": todo,
              "plan": plan, "ranks": ranks, "host": socket.gethostname(),

@@ -13,7 +13,7 @@ What is measured (and said in the report):
   lifetime peak (``getrusage`` ``ru_maxrss``) is recorded and ``memory_note`` says so.
 * ``load_start`` / ``load_end``: ``os.getloadavg()[0]`` (1-minute load) around the run; this
   job's own ranks count in it.
-* Before each run :func:`fcm_petsc.solve.driver.free_dropped_objects` (which every solve also
+* Before each run :func:`fcm_petsc.solve.sequencing.free_dropped_objects` (which every solve also
   calls) frees what earlier runs left to Python's garbage collector, so runs do not inherit
   each other's memory.
 * Where the time went (means over the ranks), read from PETSc's log
@@ -22,7 +22,7 @@ What is measured (and said in the report):
   residual and the Jacobian's entries and assembly, ``_fine`` on the run's lattice and
   ``_coarse`` on every other (grid-sequencing lattices, multigrid levels), and the
   multigrid's coarse-operator update.
-* The solve is :func:`fcm_petsc.solve.driver.solve` itself; the wall-clock limit is checked at
+* The solve is :func:`fcm_petsc.chains.solver.solve` itself; the wall-clock limit is checked at
   every Newton step through its ``on_step`` hook.
 
 A failing or diverging solver, a PETSc error or the wall-clock limit ends the run with a row
@@ -48,7 +48,10 @@ from ..physics import model
 from ..chains.lattice import Lattice
 from ..chains.problem import Problem
 from ..scene import scene_from_dict
-from ..solve.driver import SolveError, free_dropped_objects, solve
+from ..chains.solver import solve
+from ..errors import SolveError
+from ..solve.config import SolverConfig
+from ..solve.sequencing import free_dropped_objects
 
 #: PETSc events read after each run (inclusive times, this rank, every stage of a solve).
 EVENTS = ("SNESSolve", "SNESFunctionEval", "SNESJacobianEval", "SNESLineSearch", "KSPSolve",
@@ -193,7 +196,7 @@ def gather_field(lattice: Lattice, owned: np.ndarray) -> np.ndarray | None:
 
 def response_field(solution) -> np.ndarray:
     """Owned ``σ_zz - σ_zz,bg`` (ny, nx) of a solution."""
-    problem = solution.discretisation.problem
+    problem = solution.equations.problem
     P = solution.densities()
     return model.stress(P - np.asarray(problem.background))["zz"]
 
@@ -212,7 +215,7 @@ class Run:
 
     def release(self) -> None:
         if self.solution is not None:
-            self.solution.U.destroy()
+            self.solution.close()
         if self.lattice is not None:
             # (while the lattice lives: the communicator may go with its DMDA)
             free_dropped_objects(self.lattice.da.getComm())
@@ -244,9 +247,10 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
     row: dict[str, Any] = dict(labels or {})
     row.update(solver=solver, scheme=sc.numerics.scheme, spacing=sc.domain.spacing,
                width=sc.domain.width, depth=round(sc.domain.depth, 6), nz=nz, nx=nx,
-               unknowns=6 * nz * nx, ranks=comm.getSize(),
+               unknowns=sc.domain.unknowns, ranks=comm.getSize(),
                linearized=sc.model.linearize, lateral=sc.domain.lateral)
     problem = Problem.from_scene(sc)
+    config = SolverConfig.resolve(sc.solver)
     free_dropped_objects(comm)                  # what earlier runs left behind
     reset_ok = reset_peak_memory()
     base_kb = _status_kb("VmRSS")
@@ -267,9 +271,9 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
     lattice = solution = stats = None
     status, reason = "ok", ""
     try:
-        lattice = Lattice(nz, nx, sc.domain.spacing, sc.domain.periodic, comm)
+        lattice = Lattice.for_domain(sc.domain, comm)
         solution = solve(problem, lattice, sc.solver, log=log, scheme=sc.numerics.scheme,
-                         on_step=on_step)
+                         config=config, on_step=on_step)
         stats = solution.stats
         if not stats.converged:
             status, reason = "failed", f"SNES {stats.reason}, KSP {stats.linear_reason}"
@@ -319,7 +323,7 @@ def run_case(scene: dict, solver: str, solver_options: dict[str, str], *,
         run.solution, run.lattice = solution, lattice
     else:
         if solution is not None:
-            solution.U.destroy()
+            solution.close()
         if lattice is not None:
             lattice.destroy()
     return run

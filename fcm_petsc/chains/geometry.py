@@ -26,6 +26,19 @@ def lattice_shape(width: float, depth: float, spacing: float, periodic: bool) ->
     return nz, nx
 
 
+def coarse_shape(nz: int, nx: int, periodic: bool) -> tuple[int, int] | None:
+    """Rows and columns of the lattice of spacing ``2h`` covering an ``nz`` x ``nx`` one, or
+    None where it cannot coarsen (an odd periodic width, or too few nodes left)."""
+    if periodic:
+        if nx % 2:
+            return None
+        nx = nx // 2
+    else:
+        nx = nx // 2 + 1               # ceil((nx - 1)/2) + 1
+    nz = nz // 2 + 1
+    return None if nx < 4 or nz < 3 else (nz, nx)
+
+
 def node_coordinates(nz: int, nx: int, spacing: float,
                      rows: slice = slice(None), cols: slice = slice(None)) -> tuple[np.ndarray, np.ndarray]:
     """Node coordinates ``x, z`` of shape ``(nz, nx)`` (or of the ``rows, cols`` block)."""

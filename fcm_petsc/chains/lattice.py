@@ -95,6 +95,15 @@ class Lattice:
                                         self.owned)
         self.surface = self.rows == 0
 
+    @classmethod
+    def for_domain(cls, domain, comm: PETSc.Comm) -> "Lattice":
+        """The lattice of a scene's ``[domain]`` (a :class:`~fcm_petsc.scene.Domain`): its
+        size, spacing, periodic sides, side walls and bottom wall.  Every run of a scene
+        builds its lattice here."""
+        nz, nx = domain.shape
+        return cls(nz, nx, domain.spacing, domain.periodic, comm,
+                   side_walls=domain.side_walls, bottom_wall=domain.bottom_wall)
+
     # -- indices -------------------------------------------------------------------------
     def local_index(self, j: np.ndarray, i: np.ndarray) -> np.ndarray:
         """Flat ghosted-local node index of global node ``(j, i)`` (must lie in the ghost region)."""

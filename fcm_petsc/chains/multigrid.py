@@ -53,23 +53,12 @@ import numpy as np
 from petsc4py import PETSc
 
 from ..solve import events
-from .assembly import Discretisation, matrix_on_arrays
+from ..solve.matrices import matrix_on_arrays
+from .assembly import Discretisation
+from .geometry import coarse_shape
 from .lattice import Lattice
 from ..physics.model import NDIR
 from ..solve.options import GALERKIN_SMOOTHER_PREFIX
-
-
-def coarse_shape(nz: int, nx: int, periodic: bool) -> tuple[int, int] | None:
-    """Rows and columns of the lattice of spacing ``2h`` covering an ``nz`` x ``nx`` one, or
-    None where it cannot coarsen (an odd periodic width, or too few nodes left)."""
-    if periodic:
-        if nx % 2:
-            return None
-        nx = nx // 2
-    else:
-        nx = nx // 2 + 1               # ceil((nx - 1)/2) + 1
-    nz = nz // 2 + 1
-    return None if nx < 4 or nz < 3 else (nz, nx)
 
 
 def coarse_lattice(fine: Lattice, min_owned: int = 3) -> Lattice | None:
@@ -375,6 +364,11 @@ class KeptHierarchy:
     lattice's (:meth:`LatticeMultigrid.keep`)."""
     multigrid: LatticeMultigrid
     jacobian: PETSc.Mat
+
+    def close(self) -> None:
+        """Free the Jacobian of a hierarchy no finer solve takes over (its levels' objects
+        go with the multigrid)."""
+        self.jacobian.destroy()
 
 
 def _collected_weights(T: PETSc.Mat) -> PETSc.Vec:

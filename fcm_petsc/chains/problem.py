@@ -135,6 +135,14 @@ class Problem:
         return model.COUPLED_OFFSETS[self.merging]
 
     @property
+    def background_grows(self) -> bool:
+        """True when a uniform perturbation of the background grows: ``dS/dP`` there has an
+        eigenvalue with positive real part (the zero background: +1, splitting alone; every
+        stressed background of the model: 0, with all others negative).  Nothing then
+        absorbs, and the lattice multigrid cannot solve (:mod:`fcm_petsc.solve.direct`)."""
+        return bool(np.max(np.linalg.eigvals(self._A_background).real) > 1e-9)
+
+    @property
     def _A_background(self) -> np.ndarray:
         return model.source_jacobian(self.background, self.merge_weight, self.merging)
 

@@ -45,7 +45,8 @@ def write(path: Path, lattice, P: np.ndarray, root: RootAttributes, solver: Solv
           series: SolverSeries) -> None:
     """Write the run's HDF5 file and its sidecars (collective over the lattice's ranks).
 
-    ``P`` is this rank's owned block ``(ny, nx, 6)``; ``root`` goes on the root, ``solver`` and
+    ``P`` is this rank's owned block ``(ny, nx, 6)`` (written NaN at the lattice's inactive
+    nodes, which are no point of the box); ``root`` goes on the root, ``solver`` and
     ``series`` into group ``solver``.  Rank 0's records are written (HDF5 metadata must be the
     same on every rank; timings differ slightly between ranks).
     """
@@ -56,7 +57,9 @@ def write(path: Path, lattice, P: np.ndarray, root: RootAttributes, solver: Solv
     root, solver, series = mpi.bcast((root, solver, series), root=0)
     b = lattice.block
     sl = (slice(b.ys, b.ye), slice(b.xs, b.xe))
-    blocks = layout.field_values(P, *lattice.owned_coordinates())
+    inactive = lattice.inactive.reshape(b.shape)
+    blocks = layout.field_values(np.where(inactive[..., None], np.nan, P),
+                                 *lattice.owned_coordinates())
     error = None
     try:
         collective = bool(h5py.get_config().mpi)

@@ -7,8 +7,8 @@ its smoothers amplify what they should damp and FGMRES stops at ``ksp_max_it`` (
 20 x 10 at spacing 0.25).  A direct factorisation does not care.  With the default
 ``-pc_type mg`` the solver therefore uses ``-ksp_type preonly -pc_type lu
 -pc_factor_mat_solver_type mumps`` from the start where the background does not absorb
-(:func:`background_grows`), and retries once with it a linear solve the multigrid failed;
-``-fcm_direct_fallback 0`` switches both off.
+(the discretisation says whether it absorbs), and retries once with it a linear solve the
+multigrid failed; ``-fcm_direct_fallback 0`` switches both off.
 
 MUMPS is given the memory this rank may use (ICNTL(23): the node's available memory shared
 among its ranks, less a margin) and refuses after its analysis, before allocating the
@@ -18,27 +18,15 @@ from __future__ import annotations
 
 from typing import Callable
 
-import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
-from ..physics import model
 from ..files import provenance
-from .options import fcm_option
-from ..chains.problem import Problem
 
 #: Share of the available memory MUMPS may take (the rest: the Jacobian, vectors, Python).
 MEMORY_SHARE = 0.8
 #: MUMPS's INFOG(1) when its memory estimate exceeds ICNTL(23).
 MUMPS_OUT_OF_MEMORY = -19
-
-
-def background_grows(problem: Problem) -> bool:
-    """True when a uniform perturbation of the background grows: ``dS/dP`` there has an
-    eigenvalue with positive real part (the zero background: +1, splitting alone; every
-    stressed background of the model: 0, with all others negative)."""
-    A = model.source_jacobian(problem.background, problem.merge_weight, problem.merging)
-    return bool(np.max(np.linalg.eigvals(A).real) > 1e-9)
 
 
 def memory_per_rank_mb(comm: PETSc.Comm) -> int:
@@ -51,10 +39,10 @@ def memory_per_rank_mb(comm: PETSc.Comm) -> int:
 
 
 def switch_to_direct(ksp: PETSc.KSP, A: PETSc.Mat, why: str,
-                     log: Callable[[str], None]) -> bool:
+                     log: Callable[[str], None], enabled: bool = True) -> bool:
     """Make ``ksp`` (operator ``A``) a MUMPS LU solve with a memory cap, logging ``why``;
-    False if switched off or this PETSc has no MUMPS."""
-    if not int(fcm_option("fcm_direct_fallback")):
+    False if not ``enabled`` (``-fcm_direct_fallback 0``) or this PETSc has no MUMPS."""
+    if not enabled:
         return False
     if not PETSc.Sys.hasExternalPackage("mumps"):
         log(f"direct solve: {why}, but this PETSc has no MUMPS")

@@ -1,29 +1,26 @@
-"""Solver options: PETSc's, with defaults in code, and fcm-petsc's own ``-fcm_`` options.
+"""Solver options: PETSc's, with defaults in code; the argument splitter of the programs.
 
 Solver choices are PETSc options (no prefix: ``-snes_rtol``, ``-ksp_type``, ``-pc_type``).
 Each comes from, in increasing precedence, the defaults here (:data:`COMMON_DEFAULTS` and
 :data:`NONLINEAR_DEFAULTS` or :data:`LINEAR_DEFAULTS`, and :data:`PARALLEL_DEFAULTS` on more
-than one rank), the scene's ``[solver]`` table and the command line.  The grid-sequencing (coarse) solves read theirs with the prefix
-:data:`COARSE_PREFIX` (``-fcm_coarse_snes_max_it``, ``-fcm_coarse_ksp_rtol``), each defaulting
-to the fine solve's value.
+than one rank), the scene's ``[solver]`` table and the command line.  The grid-sequencing
+(coarse) solves read theirs with the prefix :data:`~fcm_petsc.solve.config.COARSE_PREFIX`
+(``-fcm_coarse_snes_max_it``, ``-fcm_coarse_ksp_rtol``), each defaulting to the fine solve's
+value.
 
-fcm-petsc's own options, prefixed ``fcm_``, are typed and range-checked: :data:`FCM_OPTIONS` is
-their table, :func:`fcm_option` reads one (raising :class:`~fcm_petsc.errors.OptionError` for a
-bad value), ``fcm-run SCENE.toml -help`` lists them, and ``python -m fcm_petsc.solve.options
---markdown`` writes ``docs/options.md``.  The table and the defaults need no PETSc; the
-functions that touch the options database import it when called.
+fcm-petsc's own options, prefixed ``fcm_``, are typed and range-checked and resolved once by
+the entry point (:mod:`fcm_petsc.solve.config`); ``fcm-run SCENE.toml -help`` lists them, and
+``python -m fcm_petsc.solve.options --markdown`` writes ``docs/options.md``.  The tables need
+no PETSc; the functions that touch the options database import it when called.
 """
 from __future__ import annotations
 
 import ctypes
-import math
-import re
 import sys
 from contextlib import contextmanager
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterator
+from typing import TYPE_CHECKING, Callable, Iterator
 
-from ..errors import OptionError
+from .config import COARSE_PREFIX, FCM_OPTIONS
 
 if TYPE_CHECKING:
     from petsc4py import PETSc
@@ -82,8 +79,6 @@ LINEAR_DEFAULTS = {"snes_type": "ksponly", "ksp_rtol": "1e-12", "ksp_atol": "1e-
 #: ``-mat_product_clear`` frees.  One rank's (SeqAIJ) products have no such choice.
 PARALLEL_DEFAULTS = {"matptap_via": "nonscalable"}
 
-#: Prefix of the options of the grid-sequencing solves' SNES, KSP and PC.
-COARSE_PREFIX = "fcm_coarse_"
 #: A grid-sequencing solve only starts the finer lattice's Newton, so it stops at this relative
 #: residual (or at the fine solve's ``-snes_rtol`` where that is looser) instead of the fine
 #: solve's 1e-10: the residual its interpolated solution leaves on the finer lattice is far
@@ -91,157 +86,6 @@ COARSE_PREFIX = "fcm_coarse_"
 #: normal-load scene 0.44 either way; depth 200 2.51 against 2.52 after a solve to 1e-3, the
 #: same 4 fine steps).  At 5e-2 depth 200's fine Newton started rough enough for a fifth step.
 COARSE_SNES_RTOL = 1e-2
-
-
-@dataclass(frozen=True)
-class FcmOption:
-    """One of fcm-petsc's own options: ``-name value`` of type ``kind`` (int or float).
-
-    A value must be one of ``choices`` when given, else at least ``minimum`` (more than it when
-    ``open_minimum``) and at most ``maximum``, where these are given.
-    """
-    name: str
-    kind: type
-    default: int | float
-    help: str
-    minimum: int | float | None = None
-    maximum: int | float | None = None
-    open_minimum: bool = False
-    choices: tuple[int, ...] = ()
-
-    @property
-    def allowed(self) -> str:
-        """What a value may be, e.g. ``an integer >= 0`` or ``a number in (0, 1]``."""
-        if self.choices:
-            return ", ".join(map(str, self.choices[:-1])) + f" or {self.choices[-1]}"
-        what = "an integer" if self.kind is int else "a number"
-        lo, hi = self.minimum, self.maximum
-        if lo is not None and hi is not None:
-            return f"{what} in {'(' if self.open_minimum else '['}{lo:g}, {hi:g}]"
-        if lo is not None:
-            return f"{what} {'>' if self.open_minimum else '>='} {lo:g}"
-        return what if hi is None else f"{what} <= {hi:g}"
-
-    def parse(self, text: str) -> int | float:
-        """``text`` as a value of this option; ValueError ``must be ...`` if it is not one."""
-        text = text.strip()
-        try:
-            if self.kind is int:
-                if not _INTEGER.fullmatch(text):
-                    raise ValueError
-                value: int | float = int(text)
-            else:
-                value = float(text)
-                if not math.isfinite(value) or "_" in text:
-                    raise ValueError
-        except ValueError:
-            raise ValueError(f"must be {self.allowed}") from None
-        if self.choices:
-            ok = value in self.choices
-        else:
-            ok = ((self.minimum is None or value > self.minimum
-                   or (value == self.minimum and not self.open_minimum))
-                  and (self.maximum is None or value <= self.maximum))
-        if not ok:
-            raise ValueError(f"must be {self.allowed}")
-        return value
-
-
-_INTEGER = re.compile(r"[+-]?[0-9]+")
-
-#: fcm-petsc's own options, by name.  They apply to the grid-sequencing solves too.
-FCM_OPTIONS: dict[str, FcmOption] = {o.name: o for o in (
-    FcmOption("fcm_mg_max_levels", int, 20, "most multigrid levels (1: no coarsening)",
-              minimum=1),
-    FcmOption("fcm_mg_coarse_nodes", int, 2000,
-              "stop coarsening once a level has at most this many nodes", minimum=1),
-    FcmOption("fcm_mg_rediscretize_spacing", float, 0.5,
-              "rediscretise coarse levels up to this spacing (in λ), Galerkin R A P beyond "
-              "(0: Galerkin on every coarse level)", minimum=0.0),
-    FcmOption("fcm_mg_galerkin_cycles", int, 2,
-              "coarse-level visits per visit of a level above a Galerkin level when the fine "
-              "spacing is at most the rediscretise spacing (2: W-cycle there, 1: V-cycle)",
-              choices=(1, 2)),
-    FcmOption("fcm_mg_keep_hierarchy", int, 1,
-              "a grid-sequencing solve's multigrid hierarchy (lattices, transfers, "
-              "matrices) is taken over by the next finer lattice's where that one "
-              "rediscretises it (0: each solve builds its own)",
-              choices=(0, 1)),
-    FcmOption("fcm_mg_coarse_lag", int, 3,
-              "rebuild the multigrid's coarse operators at every N-th Newton step of a solve, "
-              "the first included (1: every step); the fine level always has the new Jacobian",
-              minimum=1),
-    FcmOption("fcm_grid_sequence", int, 1,
-              "grid sequencing: solve on the lattices of spacing 2^N h, ..., 2h first, each "
-              "starting the next, N at least this (0: off)", minimum=0),
-    FcmOption("fcm_grid_sequence_nodes", int, 25000,
-              "grid sequencing goes on to coarser lattices, beyond -fcm_grid_sequence, while "
-              "the coarsest has more than this many nodes (0: exactly -fcm_grid_sequence)",
-              minimum=0),
-    FcmOption("fcm_grid_sequence_max_spacing", float, 2.0,
-              "grid sequencing goes on beyond -fcm_grid_sequence (-fcm_grid_sequence_nodes) "
-              "only to lattices of at most this spacing (in λ)",
-              minimum=0.0, open_minimum=True),
-    FcmOption("fcm_continuation_first_step", float, 0.1,
-              "first load fraction tried when Newton fails at the full load",
-              minimum=0.0, maximum=1.0, open_minimum=True),
-    FcmOption("fcm_continuation_min_step", float, 1e-4,
-              "give up the load continuation when its increment falls below this",
-              minimum=0.0, maximum=1.0, open_minimum=True),
-    FcmOption("fcm_grid_sequence_min_step", float, 0.01,
-              "give up a grid-sequencing solve's load continuation when its increment falls "
-              "below this, instead of -fcm_continuation_min_step",
-              minimum=0.0, maximum=1.0, open_minimum=True),
-    FcmOption("fcm_continuation_resume", int, 1,
-              "a failed load continuation hands its path on: the finer lattice after a "
-              "grid-sequencing solve, and the positive scheme's limited solve after the "
-              "trapezoidal rule's, continue it from its last converged state short of where "
-              "it ended (0: they start from the background)", choices=(0, 1)),
-    FcmOption("fcm_continuation_secant", int, 1,
-              "a load continuation that continues a failed solve's loading path starts each "
-              "Newton solve on the line through the path's last two converged states (0: at "
-              "the last one, as a continuation from the background does)", choices=(0, 1)),
-    FcmOption("fcm_continuation_steps", int, 60,
-              "most Newton solves in a load continuation (0: no continuation)", minimum=0),
-    FcmOption("fcm_continuation_newton_steps", int, 20,
-              "most Newton steps of one load-continuation solve", minimum=1),
-    FcmOption("fcm_ksp_finish", int, 1,
-              "end the linear solve of a Newton step predicted (quadratically) to come near "
-              "the solve's target (stagnation.FINISH_PREDICTED) at the residual that ends "
-              "it, and keep the coarse operators at such a step late in the solve "
-              "(0: the Eisenstat-Walker tolerance alone; multigrid only)", choices=(0, 1)),
-    FcmOption("fcm_ksp_stagnation_its", int, 25,
-              "stop a linear solve (as failed) whose residual did not halve in the last this "
-              "many iterations (0: off, PETSc's tolerances and -ksp_max_it alone)", minimum=0),
-    FcmOption("fcm_direct_fallback", int, 1,
-              "MUMPS LU where the multigrid cannot solve: from the start where the background "
-              "does not absorb (the zero background), else once a linear solve failed (0: off)",
-              choices=(0, 1)),
-)}
-
-
-def fcm_option(name: str) -> int | float:
-    """Value of one of :data:`FCM_OPTIONS` (from the database, else its default).
-
-    Raises :class:`~fcm_petsc.errors.OptionError` for a value of the wrong type or range.
-    """
-    option = FCM_OPTIONS[name]
-    db = _database()
-    if not db.hasName(name):
-        return option.default
-    text = db.getString(name, "")
-    try:
-        return option.parse(text)
-    except ValueError as exc:
-        shown = text.strip() or "(no value)"
-        raise OptionError(f"option -{name} {shown}: {exc}") from None
-
-
-def check_fcm_options() -> None:
-    """Read every option of :data:`FCM_OPTIONS` in the database: a bad value raises
-    :class:`~fcm_petsc.errors.OptionError` now, before anything is allocated."""
-    for name in FCM_OPTIONS:
-        fcm_option(name)
 
 
 @contextmanager
@@ -253,7 +97,8 @@ def solver_options(scene_options: dict[str, str], linear: bool,
 
     Yields the names of the defaults inserted (so that "unused" warnings can leave them out).
     The command line, already in the database, wins over both; nothing leaks into a later
-    run in the same process.
+    run in the same process.  fcm-petsc's own options are not PETSc's: they are resolved
+    into a :class:`~fcm_petsc.solve.config.SolverConfig`, not inserted.
     """
     db = _database()
     inserted: dict[str, str] = {}
@@ -261,7 +106,7 @@ def solver_options(scene_options: dict[str, str], linear: bool,
                     **(PARALLEL_DEFAULTS if parallel else {}))
     for source in (scene_options, defaults):
         for name, value in source.items():
-            if not db.hasName(name):
+            if name not in FCM_OPTIONS and not db.hasName(name):
                 db.setValue(name, value)
                 inserted[name] = value
     try:
@@ -326,6 +171,40 @@ def unused_options() -> list[str] | None:
         used(None, name.encode(), ctypes.byref(flag))
         flags[name] = bool(flag.value)
     return sorted(name for name, was_used in flags.items() if not was_used)
+
+
+def split_arguments(argv: list[str], with_value: tuple[str, ...], flags: tuple[str, ...],
+                    own_word: Callable[[str], bool]) -> tuple[list[str], list[str]]:
+    """Separate a program's own arguments from PETSc's.
+
+    ``with_value`` options take the next word (or ``--name=value``), ``flags`` stand alone,
+    bare words are the program's; any other ``-option`` is PETSc's and takes the next word
+    as its value unless that word starts with ``-`` or ``own_word`` claims it (for fcm-run
+    a ``.toml`` file, the scene; for fcm-bench a study's name).
+    """
+    own, petsc = [], []
+    i = 0
+    while i < len(argv):
+        a = argv[i]
+        name = a.split("=", 1)[0]
+        if name in with_value:
+            n = 1 if "=" in a else 2
+            own += argv[i:i + n]
+            i += n
+        elif a in flags:
+            own.append(a)
+            i += 1
+        elif a.startswith("-") and len(a) > 1:
+            petsc.append(a)
+            if i + 1 < len(argv) and not argv[i + 1].startswith("-") \
+                    and not own_word(argv[i + 1]):
+                petsc.append(argv[i + 1])
+                i += 1
+            i += 1
+        else:
+            own.append(a)
+            i += 1
+    return own, petsc
 
 
 def help_lines() -> list[str]:

@@ -15,7 +15,7 @@ from petsc4py import PETSc
 
 from collective import from_rank_zero, gather_blocks, serial_twin, split_lattice
 from fcm_petsc.chains.problem import Problem
-from fcm_petsc.solve.driver import solve
+from fcm_petsc.chains.solver import solve
 
 # (nz, nx) at spacing 0.25 and the scene per split; each rank owns >= 3 nodes of the lattice
 # of spacing 1 (the grid-sequencing solve's coarse level), so both hierarchies are the same;

@@ -67,7 +67,7 @@ def _exact_response(b: Bench) -> list[np.ndarray]:
 def _nodal_error(run: Run) -> float:
     """Relative max error of all six densities at every node against the exact solution."""
     lat, sol = run.lattice, run.solution
-    problem = sol.discretisation.problem
+    problem = sol.equations.problem
     x, z = lat.owned_coordinates()
     depth = (lat.nz - 1) * lat.h * ROW_FACTOR            # the lattice's actual depth
     p_exact = exact.periodic_response(

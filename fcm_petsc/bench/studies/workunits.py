@@ -6,11 +6,13 @@ import time
 
 import numpy as np
 
+from ...chains.equations import ChainEquations
 from ...chains.lattice import Lattice
 from ...solve.options import solver_options
 from ...chains.problem import Problem
 from ...scene import scene_from_dict
-from ...solve.driver import NewtonSolver
+from ...solve.config import SolverConfig
+from ...solve.newton import NewtonSolver
 from .. import figures
 from ..cases import scene_dict, unknowns
 from ..measure import allmax, breakdown
@@ -20,7 +22,7 @@ from .context import Bench
 NOTE = """\
 Normal-load scene, second-order scheme, default solver, {ranks} rank(s). 'residual' is one \
 evaluation and 'Jacobian' one assembly as the solver's callbacks do them \
-(`fcm_petsc.solve.driver.NewtonSolver.residual` and `.assemble_jacobian`: ghost update, numpy, copy \
+(`fcm_petsc.solve.newton.NewtonSolver.residual` and `.assemble_jacobian`: ghost update, numpy, copy \
 or insertion and assembly), each the median of repeated calls at a perturbed background state. \
 'solve / residual': the wall time of the whole `solve()` (grid sequencing included) in \
 residuals. Shares of that wall time: outside every SNESSolve (lattices, discretisations, \
@@ -50,17 +52,17 @@ def _median_time(f, comm, min_reps: int = 5, min_seconds: float = 0.5) -> float:
 def _callback_times(b: Bench, d: dict, h: float) -> tuple[float, float]:
     """Median seconds of one residual and one Jacobian of the solver's own callbacks."""
     sc = scene_from_dict(d, "<bench workunits>")
-    nz, nx = sc.domain.shape
-    lattice = Lattice(nz, nx, h, sc.domain.periodic, b.comm)
+    lattice = Lattice.for_domain(sc.domain, b.comm)
     problem = Problem.from_scene(sc)
     with solver_options(sc.solver, problem.linear):
-        solver = NewtonSolver(problem, lattice, "second-order")
+        solver = NewtonSolver(ChainEquations(lattice, problem, "second-order"),
+                              SolverConfig.resolve(sc.solver))
     rng = np.random.default_rng(1)
     lattice.owned_array(solver.X, readonly=False)[...] = (
         problem.background + 0.05 * rng.random(lattice.block.shape + (6,)))
     t_res = _median_time(lambda: solver.residual(solver.X, solver.F), b.comm)
     t_jac = _median_time(lambda: solver.assemble_jacobian(solver.X, solver.J), b.comm, min_reps=3)
-    solver.destroy()
+    solver.close()
     lattice.destroy()
     return t_res, t_jac
 

@@ -1,0 +1,2 @@
+"""The version of fcm-petsc (recorded in every output file)."""
+__version__ = "0.1.0"

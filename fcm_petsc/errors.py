@@ -72,6 +72,11 @@ class InitialGuessError(UsageError):
     """The initial-guess file is missing, incomplete or not an fcm-run output."""
 
 
+class OutputFileError(UsageError):
+    """A solver output file given to a reader (``fcm-post``) is missing, unreadable,
+    incomplete or not in the expected layout."""
+
+
 class ResourceError(FcmError):
     """The scene needs more memory than the job's nodes have: refused before anything is
     allocated (status 2, like bad input: the fix is a larger job or a coarser lattice)."""

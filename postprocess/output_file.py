@@ -4,12 +4,11 @@ The layout is `fcm_petsc.files.layout`'s (``docs/output.md``): fields ``P`` (nz,
 and ``stress/*`` (nz, nx), the scene and provenance as root attributes, the solve's statistics
 in group ``solver``.  Lengths are in units of the mean free path λ, ``z`` is the depth below the
 surface (down), stresses in units with a·D·f* = 1, compression positive.  Any problem with a
-file raises :class:`OutputFileError`.
+file raises :class:`~fcm_petsc.errors.OutputFileError`.
 """
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,29 +16,11 @@ from typing import Any
 import h5py
 import numpy as np
 
-from fcm_petsc.files import layout
+from fcm_petsc.errors import OutputFileError
+from fcm_petsc.files import header, layout
+from fcm_petsc.scene import Load
 from fcm_petsc.chains.geometry import ROW_FACTOR, node_coordinates
 from fcm_petsc.physics.model import stress
-
-
-class OutputFileError(Exception):
-    """A solver output file is missing, unreadable, incomplete or not in the expected layout."""
-
-
-@dataclass(frozen=True)
-class Load:
-    """One surface load: position ``x`` (λ), force ``force`` per unit length, ``angle`` α in degrees
-    from the surface (90 normal, 60 pushing towards +x), Gaussian ``width`` (λ)."""
-    x: float
-    force: float
-    angle: float
-    width: float
-
-    @property
-    def direction(self) -> tuple[float, float]:
-        """Unit vector of the force, (cos α, sin α) in (x, z)."""
-        a = math.radians(self.angle)
-        return tuple(0.0 if abs(c) < 1e-15 else c for c in (math.cos(a), math.sin(a)))
 
 
 @dataclass(frozen=True, eq=False)
@@ -126,10 +107,10 @@ def read_output(path: str | Path) -> OutputFile:
 
 def _read_checked(path: Path, handle: h5py.File) -> OutputFile:
     try:
-        header = layout.check(handle)
+        stored = header.check(handle)
     except layout.LayoutError as exc:
         raise OutputFileError(f"{path}: {exc}") from None
-    nz, nx, spacing = header.nz, header.nx, header.spacing
+    nz, nx, spacing = stored.nz, stored.nx, stored.spacing
     attrs = handle.attrs
     x, z = handle["x"][()].astype(float), handle["z"][()].astype(float)
     x_lattice, z_lattice = node_coordinates(nz, nx, spacing)
@@ -145,4 +126,4 @@ def _read_checked(path: Path, handle: h5py.File) -> OutputFile:
         path=path, P=handle["P"][()].astype(float), x=x, z=z,
         stress={key: handle[f"stress/{key}"][()].astype(float) for key in layout.STRESS_COMPONENTS},
         background=np.asarray(attrs["background"], dtype=float), spacing=spacing,
-        scene=header.scene_table, provenance=provenance, solver=solver)
+        scene=stored.scene_table, provenance=provenance, solver=solver)

@@ -17,6 +17,10 @@ import numpy as np
 
 DATA = Path(__file__).resolve().parent / "data"
 FIXTURES = ("schema1-normal", "schema1-linearized")
+#: schema1-normal.h5 with keys no version knows in its stored scene ([domain] roughness,
+#: [model] equations = "six-direction", a load's shape): today's scene reader refuses it,
+#: a later version's file may hold such keys, and the readers must read it all the same.
+STRICTER = "schema1-stricter"
 
 
 def readback(name: str) -> tuple[dict[str, np.ndarray], dict]:
@@ -37,7 +41,7 @@ def readback(name: str) -> tuple[dict[str, np.ndarray], dict]:
               **{f"stress_{key}": value for key, value in out.stress.items()}}
     values = {"scene": out.scene, "solver": out.solver, "provenance": out.provenance,
               "spacing": out.spacing, "loads": [dataclasses.asdict(ld) for ld in out.loads]}
-    scene = load_scene(DATA / f"{name}.toml")
+    scene = load_scene(DATA / f"{'schema1-normal' if name == STRICTER else name}.toml")
     for label, spacing in (("guess_same", scene.domain.spacing),
                            ("guess_finer", scene.domain.spacing / 2)):
         domain = dataclasses.replace(scene.domain, spacing=spacing)

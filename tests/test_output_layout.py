@@ -7,6 +7,7 @@ import json
 import math
 import re
 import shutil
+import tomllib
 from pathlib import Path
 
 import h5py
@@ -14,9 +15,10 @@ import numpy as np
 import pytest
 
 from conftest import ROOT, fcm_run
-from schema1_readback import DATA, FIXTURES, readback, reference
+from schema1_readback import DATA, FIXTURES, STRICTER, readback, reference
 
-from fcm_petsc.files import layout
+from fcm_petsc.files import header, layout
+from fcm_petsc.scene import SceneError, scene_from_dict
 from postprocess import read_output
 from postprocess.synthetic import write_response
 
@@ -61,6 +63,24 @@ def test_files_written_before_the_layout_module_read_as_they_did(name):
     assert json.loads(json.dumps(values)) == expected_values
     nz, nx, _ = arrays["guess_same"].shape
     assert arrays["guess_finer"].shape[0] == 2 * nz - 1     # the twice-finer lattice
+
+
+def test_a_stored_scene_is_read_without_todays_scene_checks():
+    """A file whose stored scene today's reader refuses (unknown keys) reads as the file it
+    was made from: the same arrays, statistics and provenance, its scene table as stored."""
+    with h5py.File(DATA / f"{STRICTER}.h5") as f:
+        table = tomllib.loads(layout.plain(f.attrs["scene"]))
+    with pytest.raises(SceneError, match="unknown key"):
+        scene_from_dict(table)
+    arrays, values = readback(STRICTER)
+    expected_arrays, expected_values = reference("schema1-normal")
+    for key, expected in expected_arrays.items():
+        assert np.array_equal(arrays[key], expected, equal_nan=True), key
+    assert values["scene"] == table and values["loads"] == expected_values["loads"]
+    assert {k: v for k, v in values.items() if k != "scene"} == \
+        {k: v for k, v in expected_values.items() if k != "scene"}
+    out = read_output(DATA / f"{STRICTER}.h5")
+    assert out.loads[0].direction == (0.0, 1.0) and out.periodic is False
 
 
 @pytest.mark.mpi
@@ -133,8 +153,8 @@ def test_synthetic_files_have_the_whole_layout(tmp_path):
     path = write_response(tmp_path / "s.h5", width=6.0, depth=3.0, spacing=0.5)
     with h5py.File(path) as synthetic, h5py.File(DATA / f"{FIXTURES[0]}.h5") as real:
         assert _tree(synthetic).keys() == _tree(real).keys() | ADDED_SINCE_FIXTURES
-        header = layout.check(synthetic)
-    assert (header.nz, header.nx) == (8, 13) and header.scene.model.linearize
+        stored = header.check(synthetic)
+    assert (stored.nz, stored.nx) == (8, 13) and stored.scene.model.linearize
 
 
 def test_initial_guess_reader_refuses_an_incomplete_file(tmp_path):

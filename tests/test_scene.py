@@ -11,7 +11,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from fcm_petsc.physics import model
-from fcm_petsc.scene import reading as scene
+from fcm_petsc import scene
+from fcm_petsc.chains.numerics import SURFACES
 from fcm_petsc.chains.geometry import lattice_shape
 from fcm_petsc.chains.problem import Problem
 from fcm_petsc.scene import (SceneError, estimate_memory_bytes, load_scene, parse_scene,
@@ -434,7 +435,7 @@ def _valid_scene_dicts(draw) -> dict:
     """Scene dicts that satisfy every rule, with values spread over their allowed ranges."""
     lateral = draw(st.sampled_from(scene.LATERAL))
     bottom = draw(st.sampled_from(scene.BOTTOMS))
-    surface = draw(st.sampled_from(scene.SURFACES))
+    surface = draw(st.sampled_from(SURFACES))
     if lateral == "periodic" and bottom == "wall":
         surface = "inflow"                        # with traction that box is singular
     spacing = draw(st.floats(1e-3, 0.25))

@@ -24,7 +24,8 @@ from fcm_petsc.chains.assembly import Discretisation
 from fcm_petsc.chains.diagnostics import check
 from fcm_petsc.chains.lattice import Lattice
 from fcm_petsc.chains.multigrid import coarse_lattice, interpolation
-from fcm_petsc.chains.problem import Problem, load_profile
+from fcm_petsc.chains.problem import Problem
+from fcm_petsc.physics.loads import load_profile
 from fcm_petsc.scene import SceneError, parse_scene
 from fcm_petsc.chains.solver import solve
 

@@ -14,9 +14,9 @@ from typing import Callable
 import numpy as np
 from petsc4py import PETSc
 
-from . import geometry
-from ..files import layout
 from ..errors import InitialGuessError
+from ..files import header, layout
+from . import geometry
 from .lattice import Lattice
 from .problem import Problem
 
@@ -27,9 +27,9 @@ def from_file(path: str | Path, problem: Problem) -> Callable[[Lattice, PETSc.Ve
     _open(path)[0].close()   # fail early, on every rank, with a clear message
 
     def fill(lattice: Lattice, U: PETSc.Vec) -> None:
-        f, header = _open(path)
+        f, stored = _open(path)
         with f:
-            P = _densities_for(f, header, lattice)
+            P = _densities_for(f, stored, lattice)
         missing = np.isnan(P)
         P = np.where(missing, np.broadcast_to(problem.background, P.shape), P)
         if problem.linearized:
@@ -40,20 +40,20 @@ def from_file(path: str | Path, problem: Problem) -> Callable[[Lattice, PETSc.Ve
 
 
 def _open(path: Path):
-    """The open file and its `layout.Header`, once checked."""
+    """The open file and its `~fcm_petsc.files.header.Header`, once checked."""
     import h5py
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
         raise InitialGuessError(f"{path}: cannot open as HDF5: {exc}") from exc
     try:
-        return f, layout.check(f)
+        return f, header.check(f)
     except layout.LayoutError as exc:
         f.close()
         raise InitialGuessError(f"{path}: not a complete fcm-run output file: {exc}") from None
 
 
-def _densities_for(f, old: layout.Header, lattice: Lattice) -> np.ndarray:
+def _densities_for(f, old: header.Header, lattice: Lattice) -> np.ndarray:
     """The old densities at this rank's owned nodes (NaN where the old lattice has none)."""
     b = lattice.block
     h_old, nz_old, nx_old = old.spacing, old.nz, old.nx

@@ -19,49 +19,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
 import numpy as np
 
 from ..physics import model
-from ..physics.uniform import carrying_state
+from ..physics.loads import SQRT3, inflow_coefficient, load_profile, mean_load_state, net_force
 
-SQRT3 = math.sqrt(3.0)
 SURFACE_CHAINS = (4, 5)
 SURFACE_PARTNER = {4: 1, 5: 2}
-
-
-def net_force(loads) -> tuple[float, float]:
-    """Total force ``(Σ F cos α, Σ F sin α)`` in (x, z) of ``loads``, per unit length."""
-    fx = sum(ld.force * math.cos(math.radians(ld.angle)) for ld in loads)
-    fz = sum(ld.force * math.sin(math.radians(ld.angle)) for ld in loads)
-    return fx, fz
-
-
-def mean_load_state(background: np.ndarray, merge_weight: float, loads,
-                    period: float) -> np.ndarray | None:
-    """The uniform state carrying the background's stress plus the mean load ``F / period``
-    (None if there is no non-negative one): `fcm_petsc.physics.uniform.carrying_state`."""
-    fx, fz = net_force(loads)
-    return carrying_state(background, merge_weight, fz / period, fx / period)
-
-
-def load_profile(x_surface: np.ndarray, spacing: float, x0: float, width: float,
-                 period: float | None, weights: np.ndarray | None = None) -> np.ndarray:
-    """Gaussian of standard deviation ``width`` at ``x0`` sampled on the surface nodes.
-
-    Scaled so that ``spacing · Σ w g = 1`` (the discrete force is exactly the load's), with
-    the nodes' row-sum ``weights`` w (default 1; ½ on side walls).  ``width = 0`` puts the
-    whole force on the nearest node.  With a ``period`` distances are taken to the nearest
-    image.
-    """
-    d = x_surface - x0
-    if period is not None:
-        d = (d + 0.5 * period) % period - 0.5 * period
-    if width == 0.0:
-        g = np.zeros_like(x_surface)
-        g[np.argmin(np.abs(d))] = 1.0
-    else:
-        g = np.exp(-0.5 * (d / width) ** 2)
-    return g / (spacing * (g.sum() if weights is None else (weights * g).sum()))
 
 
 @dataclass(frozen=True)
@@ -192,12 +157,3 @@ class Problem:
     def total_density(self, U: np.ndarray) -> np.ndarray:
         """Chain densities ``P`` from the unknown (adds the background when linearised)."""
         return U + self.background if self.linearized else U
-
-
-def inflow_coefficient(k: int, force: float, angle: float) -> float:
-    """``c_k`` of the inflow surface: ``(2F/3)(sin α ± √3 cos α)``, round-off clipped to 0."""
-    a = math.radians(angle)
-    sign = 1.0 if k == 5 else -1.0
-    c = (2.0 * force / 3.0) * (math.sin(a) + sign * SQRT3 * math.cos(a))
-    return 0.0 if abs(c) < 1e-12 * max(abs(force), 1e-300) else c
-

@@ -1,11 +1,8 @@
-"""Scene files: one numerical experiment as TOML, read into frozen dataclasses.
+"""Reading a scene file: TOML checked into the dataclasses of :mod:`.schema`.
 
-A scene has the tables ``[domain]``, ``[model]``, ``[[loads]]``, ``[numerics]``, ``[solver]`` and
-``[output]``; the physics and its conventions are those of ``docs/model.md`` (lengths in units of
-the splitting mean free path λ, forces per unit length in the units of σ, angles in degrees from
-the surface).  `parse_scene`, `load_scene` and `scene_from_dict` check everything and raise
-`SceneError`, and only `SceneError`, for bad input: a one-line message naming the source, the key,
-the value and what is allowed.  `Scene.to_toml` writes the scene as solved, defaults filled in.
+`parse_scene`, `load_scene` and `scene_from_dict` check everything and raise `SceneError`, and
+only `SceneError`, for bad input: a one-line message naming the source, the key, the value and
+what is allowed (a near miss of a key or a choice gets a suggestion).
 """
 from __future__ import annotations
 
@@ -15,190 +12,23 @@ import math
 import os
 import re
 import tomllib
-from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
 
-from ..physics import model as fcm_model
-from ..errors import SceneError, one_line
-from ..chains.geometry import ROW_FACTOR, lattice_shape
+from ..chains.geometry import ROW_FACTOR
 from ..chains.numerics import SCHEMES, SURFACES
-from ..solve.options import FCM_OPTIONS
-from ..chains.problem import mean_load_state, net_force
-
-#: Terms of the source ``S(P)`` a scene may switch on, in canonical order.
-EFFECTS = ("splitting", "merging")
-LATERAL = ("open", "periodic", "wall")
-BOTTOMS = ("open", "wall")
-#: What enters through the bottom (and open sides): see `Domain`.
-BOUNDARIES = ("background", "mean-load")
-#: Peak memory of the solver per lattice node (measured), see `estimate_memory_bytes`.
-BYTES_PER_NODE = 5760
-
-#: What ``[model] background`` said: "isotropic", "zero", {"family": "A" | "B", "q": q} or 6 floats.
-BackgroundSpec = str | dict[str, Any] | list[float]
+from ..errors import SceneError
+from ..physics import model as fcm_model
+from ..physics.loads import mean_load_state, net_force
+from ..solve.config import FCM_OPTIONS
+from .schema import (BOTTOMS, BOUNDARIES, EFFECTS, LATERAL, BackgroundSpec, Domain, Load, Model,
+                     Numerics, Output, Scene)
+from .text import is_text, kind_of, shown, toml_key, toml_value
 
 _TABLES = ("domain", "model", "loads", "numerics", "solver", "output")
 _OPTION_NAME = re.compile(r"[A-Za-z0-9_]+")
 _REQUIRED = object()
-_MAX_SHOWN = 60  # characters of a value quoted in an error message
-
-
-@dataclass(frozen=True)
-class Domain:
-    """The rectangle ``0 <= x <= width``, ``0 <= z <= depth`` and its lattice.
-
-    ``width``, ``depth`` and the node ``spacing`` along x are in λ; ``lateral`` is ``"open"``,
-    ``"periodic"`` (period = width) or ``"wall"`` (rigid frictionless side walls at x = 0 and
-    x = width, which must then be a multiple of the spacing); ``surface`` is the top
-    condition, ``"traction"`` or ``"inflow"``; ``bottom`` is ``"open"`` (upward chains enter
-    with background values) or ``"wall"`` (a rigid frictionless bottom on the last lattice
-    row, at depth (nz-1)·spacing·√3/2);
-    ``boundary`` what enters through an open bottom and open sides:
-    ``"background"`` (the background's densities) or ``"mean-load"`` (traction surface,
-    nonlinear model: those of the uniform state that carries the background's stress plus
-    the mean load, total force / `period`, see `fcm_petsc.physics.uniform`).  On a periodic slab the
-    field far below the loads is that state (every row carries the load), so there
-    "mean-load" is the default when the loads are not zero; with open sides it is a choice
-    of supports.
-    """
-
-    width: float
-    depth: float
-    spacing: float
-    lateral: str = "open"
-    surface: str = "traction"
-    bottom: str = "open"
-    boundary: str = "background"
-
-    @property
-    def period(self) -> float:
-        """The width the loads spread over: the lattice period, or the width if open (λ)."""
-        return self.shape[1] * self.spacing if self.periodic else self.width
-
-    @property
-    def periodic(self) -> bool:
-        """True when the sides are periodic in x."""
-        return self.lateral == "periodic"
-
-    @property
-    def side_walls(self) -> bool:
-        """True when the sides are rigid walls."""
-        return self.lateral == "wall"
-
-    @property
-    def bottom_wall(self) -> bool:
-        """True when the bottom is a rigid wall."""
-        return self.bottom == "wall"
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        """Lattice size ``(nz, nx)``: rows in depth, nodes per row (`geometry.lattice_shape`)."""
-        return lattice_shape(self.width, self.depth, self.spacing, self.periodic)
-
-    @property
-    def unknowns(self) -> int:
-        """Number of unknowns, ``6 nx nz`` (six chain densities per node)."""
-        nz, nx = self.shape
-        return fcm_model.NDIR * nz * nx
-
-
-@dataclass(frozen=True)
-class Model:
-    """Which source terms enter and the uniform background state.
-
-    ``effects`` lists the terms in canonical order (``"splitting"`` always, ``"merging"`` optional);
-    ``merge_weight`` is φ0 (dimensionless, 0 < φ0 <= 1); ``linearize`` solves for the perturbation
-    about the background; ``background`` holds the six background densities P_k (units of σ) and
-    ``background_spec`` what the scene said: ``"isotropic"``, ``"zero"``,
-    ``{"family": "A" | "B", "q": q}`` or a list of six floats.
-    """
-
-    effects: tuple[str, ...] = EFFECTS
-    merge_weight: float = 1.0
-    linearize: bool = False
-    background: tuple[float, ...] = (1.0,) * fcm_model.NDIR
-    background_spec: BackgroundSpec = "isotropic"
-
-    @property
-    def merging(self) -> bool:
-        """True when the merging term is on."""
-        return "merging" in self.effects
-
-
-@dataclass(frozen=True)
-class Load:
-    """A surface load: centre ``x`` (λ), ``force`` per unit length (units of σ), ``angle`` in
-    degrees from the surface (60..120, 90 normal) and Gaussian standard deviation ``width`` (λ;
-    0 puts it on the nearest surface node)."""
-
-    x: float
-    force: float
-    angle: float
-    width: float
-
-
-@dataclass(frozen=True)
-class Numerics:
-    """The discretisation: ``scheme`` is one of `SCHEMES`."""
-
-    scheme: str = SCHEMES[0]
-
-
-@dataclass(frozen=True)
-class Output:
-    """Where the solution goes: an HDF5 ``file`` name, or None for no file."""
-
-    file: str | None = None
-
-
-@dataclass(frozen=True)
-class Scene:
-    """One numerical experiment.
-
-    ``solver`` maps PETSc option names (no leading dash) to value strings (``""`` is a bare flag).
-    ``source`` names where the scene was read from; it does not take part in comparisons.
-    """
-
-    domain: Domain
-    model: Model
-    loads: tuple[Load, ...]
-    numerics: Numerics
-    solver: dict[str, str]
-    output: Output
-    source: str = field(default="<string>", compare=False)
-
-    def to_toml(self) -> str:
-        """The scene as solved, every default filled in; `parse_scene` reads it back equal."""
-        m = self.model
-        sections = [
-            ("[domain]", dataclasses.asdict(self.domain)),
-            ("[model]", {"effects": list(m.effects), "merge_weight": m.merge_weight,
-                         "linearize": m.linearize, "background": m.background_spec}),
-            *(("[[loads]]", dataclasses.asdict(load)) for load in self.loads),
-            ("[numerics]", dataclasses.asdict(self.numerics)),
-            ("[solver]", self.solver),
-            ("[output]", {} if self.output.file is None else {"file": self.output.file}),
-        ]
-        lines = [f"# fcm-petsc scene as solved, defaults filled in; read from {_toml(self.source)}"]
-        for title, items in sections:
-            lines += ["", title] + [f"{key} = {_toml(value)}" for key, value in items.items()]
-        return "\n".join(lines) + "\n"
-
-
-def estimate_memory_bytes(scene: Scene) -> int:
-    """Estimate of the solver's peak memory in bytes: `BYTES_PER_NODE` per lattice node.
-
-    Measured peak resident memory summed over 2 ranks, less a tiny scene's (87 MiB per rank):
-    4.66 KiB per node on 40 x 20 at spacing 0.0625 (1.4 M unknowns) and 6.35 KiB on 400 x 200
-    at 0.5 (2.2 M unknowns, grid sequencing on a deep domain, the peak in the Galerkin
-    products), for the Jacobian and Galerkin operators on every multigrid level, ILU factors
-    on the Galerkin levels, Krylov and Newton vectors and numpy temporaries.  5.625 KiB is
-    within 25 % of both (21 % above the first, 11 % below the second).
-    """
-    nz, nx = scene.domain.shape
-    return nz * nx * BYTES_PER_NODE
 
 
 def load_scene(path: str | os.PathLike) -> Scene:
@@ -230,10 +60,10 @@ def parse_scene(text: str, source: str = "<string>") -> Scene:
 def scene_from_dict(d: dict, source: str = "<dict>") -> Scene:
     """Check a scene given as a dict shaped like the TOML file; ``source`` names it in errors."""
     if not isinstance(d, dict):
-        raise SceneError(f"{source}: a scene must be a table, got {_kind(d)}")
+        raise SceneError(f"{source}: a scene must be a table, got {kind_of(d)}")
     for name in d:
         if name not in _TABLES:
-            raise SceneError(f"{source}: [{_key(name)}]: unknown table"
+            raise SceneError(f"{source}: [{toml_key(name)}]: unknown table"
                              + _hint(name, _TABLES, _title, "expected tables"))
     domain_table = _Table(source, "[domain]", d.get("domain", {}),
                           ("width", "depth", "spacing", "lateral", "surface", "bottom",
@@ -244,7 +74,7 @@ def scene_from_dict(d: dict, source: str = "<dict>") -> Scene:
     _check_walls(source, domain, model)
     loads = d.get("loads", [])
     if not isinstance(loads, list):
-        raise SceneError(f"{source}: [[loads]]: must be an array of tables, got {_kind(loads)}")
+        raise SceneError(f"{source}: [[loads]]: must be an array of tables, got {kind_of(loads)}")
     loads = tuple(_read_load(_Table(source, f"[[loads]] #{i}", load,
                                     ("x", "force", "angle", "width")), domain)
                   for i, load in enumerate(loads, start=1))
@@ -267,15 +97,15 @@ class _Table:
     def __init__(self, source: str, where: str, data: Any, keys: tuple[str, ...]):
         self.source, self.where, self.data = source, where, data
         if not isinstance(data, dict):
-            raise SceneError(f"{source}: {where}: must be a table, got {_kind(data)} {_show(data)}")
+            raise SceneError(f"{source}: {where}: must be a table, got {kind_of(data)} {shown(data)}")
         for key in data:
             if key not in keys:
-                raise SceneError(f"{source}: {where} {_key(key)}: unknown key"
+                raise SceneError(f"{source}: {where} {toml_key(key)}: unknown key"
                                  + _hint(key, keys, str, "expected keys"))
 
     def error(self, key: str, value: Any, problem: str) -> SceneError:
         """The error for ``key = value`` in this table."""
-        return SceneError(f"{self.source}: {self.where} {key} = {_show(value)}: {problem}")
+        return SceneError(f"{self.source}: {self.where} {key} = {shown(value)}: {problem}")
 
     def require(self, key: str, value: Any, ok: bool, problem: str) -> None:
         """Raise the error for ``key = value`` unless ``ok``."""
@@ -294,24 +124,24 @@ class _Table:
         """``key`` as a finite float (int or float accepted, bool refused)."""
         value = self.get(key, default)
         x = _finite_float(value)
-        self.require(key, value, x is not None, f"must be a finite number, got {_kind(value)}")
+        self.require(key, value, x is not None, f"must be a finite number, got {kind_of(value)}")
         return x
 
     def string(self, key: str, default: Any = _REQUIRED,
                choices: tuple[str, ...] | None = None) -> str:
         """``key`` as a string, one of ``choices`` when given."""
         value = self.get(key, default)
-        self.require(key, value, _is_text(value), f"must be a string, got {_kind(value)}")
+        self.require(key, value, is_text(value), f"must be a string, got {kind_of(value)}")
         if choices is not None and value not in choices:
-            raise self.error(key, value, "must be one of " + ", ".join(map(_toml, choices))
-                             + _hint(value, choices, _toml, ""))
+            raise self.error(key, value, "must be one of " + ", ".join(map(toml_value, choices))
+                             + _hint(value, choices, toml_value, ""))
         return value
 
     def boolean(self, key: str, default: Any = _REQUIRED) -> bool:
         """``key`` as a bool (true or false, nothing else)."""
         value = self.get(key, default)
         self.require(key, value, isinstance(value, bool),
-                     f"must be true or false, got {_kind(value)}")
+                     f"must be true or false, got {kind_of(value)}")
         return value
 
 
@@ -384,13 +214,13 @@ def _read_boundary(t: _Table, domain: Domain, model: Model, loads: tuple["Load",
 def _read_model(t: _Table) -> Model:
     effects = t.get("effects", list(EFFECTS))
     t.require("effects", effects, isinstance(effects, list),
-              f"must be an array of strings, got {_kind(effects)}")
+              f"must be an array of strings, got {kind_of(effects)}")
     for name in effects:
-        t.require("effects", effects, _is_text(name),
-                  f"must be an array of strings, got an element of type {_kind(name)}")
+        t.require("effects", effects, is_text(name),
+                  f"must be an array of strings, got an element of type {kind_of(name)}")
         if name not in EFFECTS:
-            raise t.error("effects", effects, f"unknown effect {_toml(name)}, must be among "
-                          + ", ".join(map(_toml, EFFECTS)) + _hint(name, EFFECTS, _toml, ""))
+            raise t.error("effects", effects, f"unknown effect {toml_value(name)}, must be among "
+                          + ", ".join(map(toml_value, EFFECTS)) + _hint(name, EFFECTS, toml_value, ""))
     t.require("effects", effects, len(set(effects)) == len(effects), "an effect is listed twice")
     t.require("effects", effects, "splitting" in effects, '"splitting" is required')
     effects = tuple(e for e in EFFECTS if e in effects)
@@ -407,10 +237,10 @@ def _read_background(t: _Table, effects: tuple[str, ...],
     merging = "merging" in effects
     spec = t.get("background", "isotropic" if merging else "zero")
     allowed = '"isotropic", "zero", a table {family = "A" or "B", q = ...} or an array of 6 numbers'
-    if _is_text(spec):
+    if is_text(spec):
         if spec not in ("isotropic", "zero"):
             raise t.error("background", spec,
-                          f"must be {allowed}" + _hint(spec, ("isotropic", "zero"), _toml, ""))
+                          f"must be {allowed}" + _hint(spec, ("isotropic", "zero"), toml_value, ""))
         t.require("background", spec, spec == "zero" or merging,
                   '"isotropic" needs "merging" in effects (without merging use "zero")')
         P = (fcm_model.isotropic_background(merge_weight) if spec == "isotropic"
@@ -429,9 +259,9 @@ def _read_background(t: _Table, effects: tuple[str, ...],
                   "non-negative numbers")
         spec, P = values, np.array(values)
     else:
-        raise t.error("background", spec, f"must be {allowed}, got {_kind(spec)}")
+        raise t.error("background", spec, f"must be {allowed}, got {kind_of(spec)}")
     t.require("background", spec, bool(np.all(np.isfinite(P))),
-              "gives non-finite densities: " + _toml([float(p) for p in P]))
+              "gives non-finite densities: " + toml_value([float(p) for p in P]))
     with np.errstate(all="ignore"):
         try:
             uniform = fcm_model.is_uniform_solution(P, merge_weight, merging)
@@ -440,7 +270,7 @@ def _read_background(t: _Table, effects: tuple[str, ...],
                                               "large to check S(P) = 0") from None
         residual = float(np.max(np.abs(fcm_model.source(P, merge_weight, merging))))
     t.require("background", spec, uniform,
-              f"not a uniform state for effects {_toml(list(effects))} with merge_weight = "
+              f"not a uniform state for effects {toml_value(list(effects))} with merge_weight = "
               f"{merge_weight!r}: max |S_k(P)| = {residual:.3g}, must be 0"
               + (" (families A and B are uniform states only with merging and merge_weight = 1)"
                  if isinstance(spec, dict) else ""))
@@ -458,9 +288,9 @@ def _check_walls(source: str, domain: Domain, model: Model) -> None:
              "P1 = P5, P2 = P4")):
         if on and not fcm_model.is_mirror_symmetric(P, mirror):
             raise SceneError(
-                f"{source}: [model] background = {_show(model.background_spec)}: not a state of a "
+                f"{source}: [model] background = {shown(model.background_spec)}: not a state of a "
                 f"box with {where}: a wall reflects it into another state (needs {pairs}; "
-                f"densities {_toml([round(float(p), 6) for p in P])})")
+                f"densities {toml_value([round(float(p), 6) for p in P])})")
 
 
 def _read_load(t: _Table, domain: Domain) -> Load:
@@ -479,9 +309,9 @@ def _read_load(t: _Table, domain: Domain) -> Load:
 def _read_solver(source: str, table: Any) -> dict[str, str]:
     """``[solver]`` as PETSc options; nested tables are joined with ``_`` (Firedrake style).
 
-    Values of fcm-petsc's own options (`fcm_petsc.solve.options.FCM_OPTIONS`) are checked here."""
+    Values of fcm-petsc's own options (`fcm_petsc.solve.config.FCM_OPTIONS`) are checked here."""
     if not isinstance(table, dict):
-        raise SceneError(f"{source}: [solver]: must be a table, got {_kind(table)}")
+        raise SceneError(f"{source}: [solver]: must be a table, got {kind_of(table)}")
     options: dict[str, str] = {}
     _flatten_options(source, table, "", options)
     return options
@@ -489,8 +319,8 @@ def _read_solver(source: str, table: Any) -> dict[str, str]:
 
 def _flatten_options(source: str, table: dict, prefix: str, options: dict[str, str]) -> None:
     for key, value in table.items():
-        name = prefix + key if isinstance(key, str) else prefix + _key(key)
-        where = f"{source}: [solver] {_key(name)}"
+        name = prefix + key if isinstance(key, str) else prefix + toml_key(key)
+        where = f"{source}: [solver] {toml_key(name)}"
         if not isinstance(key, str) or not _OPTION_NAME.fullmatch(key):
             hint = (f' (write "{key.lstrip("-")}", without the leading "-")'
                     if isinstance(key, str) and key.startswith("-") else "")
@@ -500,12 +330,12 @@ def _flatten_options(source: str, table: dict, prefix: str, options: dict[str, s
             continue
         if name in options:
             raise SceneError(f"{where}: option given twice (nested tables are joined with _)")
-        options[name] = _option_string(value, f"{where} = {_show(value)}")
+        options[name] = _option_string(value, f"{where} = {shown(value)}")
         if name in FCM_OPTIONS:
             try:
                 FCM_OPTIONS[name].parse(options[name])
             except ValueError as e:
-                raise SceneError(f"{where} = {_show(value)}: {e}") from None
+                raise SceneError(f"{where} = {shown(value)}: {e}") from None
 
 
 def _option_string(value: Any, where: str) -> str:
@@ -520,15 +350,15 @@ def _option_string(value: Any, where: str) -> str:
         if not math.isfinite(value):
             raise SceneError(f"{where}: must be finite")
         return repr(value)
-    if _is_text(value):
+    if is_text(value):
         return value
-    raise SceneError(f"{where}: must be a string, number or boolean, got {_kind(value)}")
+    raise SceneError(f"{where}: must be a string, number or boolean, got {kind_of(value)}")
 
 
 def _read_output_file(t: _Table) -> str | None:
     file = t.get("file", None)
     if file is not None:
-        t.require("file", file, _is_text(file), f"must be a string, got {_kind(file)}")
+        t.require("file", file, is_text(file), f"must be a string, got {kind_of(file)}")
         t.require("file", file, file != "", "must not be empty")
     return file
 
@@ -544,24 +374,6 @@ def _finite_float(value: Any) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def _is_text(value: Any) -> bool:
-    """True for a string that can be written as UTF-8 (no lone surrogates)."""
-    if not isinstance(value, str):
-        return False
-    try:
-        value.encode("utf-8")
-    except UnicodeEncodeError:
-        return False
-    return True
-
-
-def _kind(value: Any) -> str:
-    """The TOML name of ``value``'s type."""
-    kinds = ((bool, "boolean"), (str, "string"), (int, "integer"), (float, "float"),
-             (list, "array"), (dict, "table"))
-    return next((name for cls, name in kinds if isinstance(value, cls)), type(value).__name__)
-
-
 def _title(name: str) -> str:
     return "[[loads]]" if name == "loads" else f"[{name}]"
 
@@ -574,46 +386,3 @@ def _hint(word: Any, choices: tuple[str, ...], show: Callable[[str], str], expec
     return f" ({expected}: {', '.join(map(show, choices))})" if expected else ""
 
 
-_ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f",
-            "\r": "\\r"}
-
-
-def _toml_string(s: str) -> str:
-    """A TOML basic string; control and line-break characters escaped, so it stays on one line."""
-    def escape(ch: str) -> str:
-        if ch in _ESCAPES:
-            return _ESCAPES[ch]
-        if ord(ch) < 0x20 or ord(ch) == 0x7F or ch in "\x85\u2028\u2029":
-            return f"\\u{ord(ch):04x}"
-        return ch
-    return '"' + "".join(map(escape, s)) + '"'
-
-
-def _key(key: Any) -> str:
-    """A key as TOML writes it: bare when it can be, quoted otherwise."""
-    if isinstance(key, str):
-        return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else _toml_string(key)
-    return repr(key)
-
-
-def _toml(value: Any) -> str:
-    """``value`` as TOML (for the types a scene holds), or a one-line description of it."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return _toml_string(value)
-    if isinstance(value, int):
-        return str(value) if value.bit_length() <= 64 else f"<{value.bit_length()}-bit integer>"
-    if isinstance(value, float):
-        return repr(value)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(map(_toml, value)) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{_key(k)} = {_toml(v)}" for k, v in value.items()) + "}"
-    return one_line(repr(value))
-
-
-def _show(value: Any) -> str:
-    """``value`` for an error message, cut to `_MAX_SHOWN` characters."""
-    text = _toml(value)
-    return text if len(text) <= _MAX_SHOWN else text[:_MAX_SHOWN - 3] + "..."

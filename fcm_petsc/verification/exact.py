@@ -41,7 +41,7 @@ import numpy as np
 
 from ..physics.model import DIRECTIONS, NDIR, is_uniform_solution, source_jacobian
 from ..chains.numerics import SURFACES
-from ..chains.problem import inflow_coefficient
+from ..physics.loads import inflow_coefficient
 
 __all__ = [
     "HORIZONTAL",

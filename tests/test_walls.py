@@ -18,6 +18,7 @@ import pytest
 from petsc4py import PETSc
 
 from conftest import assert_jacobian_matches_finite_differences, fcm_run
+from fcm_petsc.bench.measure import run_case
 from fcm_petsc.chains import geometry
 from fcm_petsc.physics import model
 from fcm_petsc.chains.assembly import Discretisation
@@ -298,3 +299,29 @@ def test_walls_accept_mirror_symmetric_states():
     assert walled(bottom="wall", model='background = {family = "A", q = 1.0}').domain.bottom_wall
     assert walled(lateral="periodic", bottom="wall", surface="inflow").domain.bottom == "wall"
     assert walled(model='effects = ["splitting"]').domain.lateral == "wall"
+
+
+def test_a_walled_scene_is_the_same_through_fcm_run_and_the_benchmark(tmp_path):
+    """One lattice constructor for every run of a scene: the benchmark's runner solves a walled
+    box as fcm-run does, not as an open one.  Both one rank, the same arithmetic in two
+    processes: equal to round-off (numpy's vectorised sums depend on the arrays' alignment,
+    measured 1.4e-15 apart); the open box's densities differ from the walled one's by 0.18."""
+    scene = {"domain": {"width": 12.0, "depth": 5.0, "spacing": 0.5, "lateral": "wall",
+                        "bottom": "wall"},
+             "loads": [{"x": 4.0, "force": 0.3, "angle": 90.0, "width": 1.0}]}
+    path = tmp_path / "walls.toml"
+    path.write_text('[domain]\nwidth = 12.0\ndepth = 5.0\nspacing = 0.5\nlateral = "wall"\n'
+                    'bottom = "wall"\n[[loads]]\nx = 4.0\nforce = 0.3\nangle = 90.0\nwidth = 1.0\n')
+    r = fcm_run([path, "-o", tmp_path / "walls.h5"])
+    assert r.returncode == 0, r.stderr
+    with h5py.File(tmp_path / "walls.h5") as f:
+        written = f["P"][...]
+    run = run_case(scene, "mg", {}, keep=True)
+    try:
+        assert run.ok and run.lattice.side_walls and run.lattice.bottom_wall
+        P = run.solution.densities()
+        inactive = run.lattice.inactive.reshape(run.lattice.block.shape)
+        assert np.isnan(written[inactive]).all()           # no point of the box
+        assert np.max(np.abs(P - written)[~inactive]) < 1e-12
+    finally:
+        run.release()

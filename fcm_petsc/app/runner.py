@@ -16,19 +16,19 @@ import numpy as np
 import petsc4py
 from petsc4py import PETSc
 
-from ..version import __version__
 from ..chains.diagnostics import Diagnostics, check
-from ..errors import EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, SceneError
 from ..chains.initial import from_file
 from ..chains.lattice import Lattice
-from ..files.layout import RootAttributes, SolverAttributes, SolverSeries
-from ..solve.config import SolverConfig
-from ..files.output import check_writable, write
 from ..chains.problem import Problem
+from ..chains.solver import solve
+from ..errors import EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, SceneError
+from ..files.layout import RootAttributes, SolverAttributes, SolverSeries
+from ..files.output import check_writable, write
 from ..files.provenance import available_memory_bytes, git_commit, ranks_on_node
 from ..scene import Scene, estimate_memory_bytes, load_scene
-from ..chains.solver import solve
+from ..solve.config import SolverConfig
 from ..solve.stats import SolveStats
+from ..version import __version__
 
 
 @dataclass

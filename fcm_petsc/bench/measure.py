@@ -43,13 +43,13 @@ from typing import Any, Callable
 import numpy as np
 from petsc4py import PETSc
 
-from ..solve import events as fcm_events
-from ..physics import model
 from ..chains.lattice import Lattice
 from ..chains.problem import Problem
-from ..scene import scene_from_dict
 from ..chains.solver import solve
 from ..errors import SolveError
+from ..physics import model
+from ..scene import scene_from_dict
+from ..solve import events as fcm_events
 from ..solve.config import SolverConfig
 from ..solve.sequencing import free_dropped_objects
 

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
+from ..files.csv_rows import read_csv, write_csv
 from . import analysis
 from .studies import STUDIES
-from ..files.csv_rows import read_csv, write_csv
 from .tables import markdown_table, num, pct, write_text
 from .targets import TARGETS, Target
 

@@ -58,13 +58,13 @@ from typing import Callable, Iterator
 import numpy as np
 from petsc4py import PETSc
 
+from ..physics.model import MIRROR_X, MIRROR_Z, NDIR
 from ..solve import events
+from ..solve.matrices import CHUNK_ROWS, matrix_on_arrays, value_writer
 from . import geometry
 from .lattice import Lattice
-from ..physics.model import MIRROR_X, MIRROR_Z, NDIR
-from ..solve.matrices import CHUNK_ROWS, matrix_on_arrays, value_writer
-from .problem import SURFACE_CHAINS, SURFACE_PARTNER, Problem
 from .numerics import SCHEMES
+from .problem import SURFACE_CHAINS, SURFACE_PARTNER, Problem
 
 
 class Discretisation:

@@ -4,8 +4,11 @@ A :class:`Lattice` owns a 2-D DMDA (x fastest, dof 6, box stencil of width 1) ho
 rows of the triangular lattice of :mod:`fcm_petsc.chains.geometry`, and precomputes, once, every
 index array the residual, the Jacobian, the multigrid transfers and the output need:
 owned nodes, their upstream nodes along each chain direction (as local ghosted indices),
-which rows are boundary rows, and the local-to-global maps.  Nothing outside this module
-asks how many ranks there are.
+which rows are boundary rows, and the local-to-global maps.  The discretisation, its
+multigrid and its checks ask the lattice, never MPI, which nodes a rank holds; the solve
+driver asks it (:attr:`Lattice.parallel`) whether there is more than one rank, for PETSc's
+parallel defaults.  Only the run's entry point (the memory check, the provenance), the HDF5
+writer and PETSc's matrix constructors ask MPI themselves.
 """
 from __future__ import annotations
 
@@ -14,8 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from petsc4py import PETSc
 
-from . import geometry
 from ..physics.model import NDIR
+from . import geometry
 
 
 @dataclass(frozen=True)
@@ -113,6 +116,11 @@ class Lattice:
     def global_dof(self, local_node: np.ndarray, k: np.ndarray | int) -> np.ndarray:
         """Global (PETSc-ordered) index of dof ``k`` at ghosted-local node ``local_node``."""
         return NDIR * self.global_nodes[np.asarray(local_node)] + k
+
+    @property
+    def parallel(self) -> bool:
+        """True on more than one rank."""
+        return self.da.getComm().getSize() > 1
 
     @property
     def n_owned(self) -> int:

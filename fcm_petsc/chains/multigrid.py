@@ -52,13 +52,13 @@ from dataclasses import dataclass
 import numpy as np
 from petsc4py import PETSc
 
+from ..physics.model import NDIR
 from ..solve import events
 from ..solve.matrices import matrix_on_arrays
+from ..solve.options import GALERKIN_SMOOTHER_PREFIX
 from .assembly import Discretisation
 from .geometry import coarse_shape
 from .lattice import Lattice
-from ..physics.model import NDIR
-from ..solve.options import GALERKIN_SMOOTHER_PREFIX
 
 
 def coarse_lattice(fine: Lattice, min_owned: int = 3) -> Lattice | None:

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import layout
 from ..errors import OutputError, OutputExistsError
+from . import layout
 from .layout import RootAttributes, SolverAttributes, SolverSeries, sidecar_paths
 
 

@@ -19,6 +19,10 @@ class Space(Protocol):
     """The distributed grid of the unknowns."""
     da: PETSc.DM
     unknowns: int
+    nz: int                 # rows and nodes per row (for the progress lines)
+    nx: int
+    h: float                # spacing (λ)
+    parallel: bool          # more than one rank
 
     def to_local(self, global_vec: PETSc.Vec, local_vec: PETSc.Vec) -> np.ndarray: ...
 

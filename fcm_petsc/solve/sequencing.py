@@ -75,8 +75,7 @@ def solve_equations(equations: Equations, scene_options: dict[str, str], config:
     solve of the grid sequencing gets them).
     """
     started = time.perf_counter()
-    parallel = equations.space.da.getComm().getSize() > 1
-    with solver_options(scene_options, equations.linear, parallel) as defaults:
+    with solver_options(scene_options, equations.linear, equations.space.parallel) as defaults:
         coarser: list[SolveStats] = []
         path = _continued(path, config, log)
         if path is None and initial is None and not equations.linear:

@@ -39,9 +39,9 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
-from ..physics.model import DIRECTIONS, NDIR, is_uniform_solution, source_jacobian
 from ..chains.numerics import SURFACES
 from ..physics.loads import inflow_coefficient
+from ..physics.model import DIRECTIONS, NDIR, is_uniform_solution, source_jacobian
 
 __all__ = [
     "HORIZONTAL",

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 from petsc4py import PETSc
 
+from ...files.csv_rows import write_csv
+from ...files.provenance import available_memory_bytes
 from .. import analysis
 from ..cases import SOLVERS, Plan
-from ...files.provenance import available_memory_bytes
 from ..measure import Printer, Run, run_case
-from ...files.csv_rows import write_csv
 from ..tables import write_text
 
 #: Share of the available memory a run may be predicted to need before it is skipped.

@@ -29,11 +29,11 @@ import numpy as np
 
 from ...chains.geometry import ROW_FACTOR, lattice_shape
 from ...chains.numerics import SCHEMES
+from ...files.csv_rows import write_csv
+from .. import analysis
 from ..cases import DomainPlan, scene_dict, unknowns
 from ..measure import describe_run, gather_field, response_field
-from ...files.csv_rows import write_csv
 from ..tables import markdown_table, num, pct, secs
-from .. import analysis
 from .context import Bench
 
 NOTE = """\

@@ -11,9 +11,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...verification import exact
-from ...physics import model
 from ...chains.geometry import ROW_FACTOR
+from ...physics import model
+from ...verification import exact
 from .. import analysis
 from ..cases import scene_dict, unknowns
 from ..measure import Run, allmax, describe_run, gather_field, response_field

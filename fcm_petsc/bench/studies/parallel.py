@@ -6,12 +6,12 @@ import time
 
 from petsc4py import PETSc
 
+from ...files.csv_rows import read_csv
 from ...solve import events
 from .. import figures
 from ..cases import scene_dict, unknowns
 from ..measure import breakdown, describe_run
 from ..mpirun import relaunch
-from ...files.csv_rows import read_csv
 from ..tables import markdown_table, num, pct, secs
 from .context import Bench, timing_summary
 

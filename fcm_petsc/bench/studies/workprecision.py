@@ -5,8 +5,8 @@ import math
 
 import numpy as np
 
-from .. import analysis, figures
 from ...files.csv_rows import write_csv
+from .. import analysis, figures
 from ..tables import markdown_table, num, pct, secs
 from .context import Bench
 from .ladder import ladder_rows, run_ladder, save_samples

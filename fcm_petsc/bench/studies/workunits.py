@@ -8,11 +8,11 @@ import numpy as np
 
 from ...chains.equations import ChainEquations
 from ...chains.lattice import Lattice
-from ...solve.options import solver_options
 from ...chains.problem import Problem
 from ...scene import scene_from_dict
 from ...solve.config import SolverConfig
 from ...solve.newton import NewtonSolver
+from ...solve.options import solver_options
 from .. import figures
 from ..cases import scene_dict, unknowns
 from ..measure import allmax, breakdown

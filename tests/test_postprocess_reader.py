@@ -96,3 +96,14 @@ def test_rejects_missing_and_non_hdf5_files(tmp_path):
     text.write_text("not HDF5\n")
     with pytest.raises(OutputFileError, match="not a readable HDF5 file"):
         read_output(text)
+
+
+def test_the_readers_loads_and_errors_are_the_packages():
+    """postprocess keeps no twin of the scene's Load, and a bad file is an FcmError (exit 2)."""
+    import postprocess
+    from fcm_petsc import scene
+    from fcm_petsc.errors import FcmError, UsageError
+    assert postprocess.Load is scene.Load
+    assert issubclass(postprocess.OutputFileError, UsageError)
+    assert issubclass(postprocess.OutputFileError, FcmError)
+    assert postprocess.OutputFileError.exit_status == 2

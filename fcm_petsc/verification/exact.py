@@ -123,7 +123,7 @@ _PADE13 = (64764752532480000.0, 32382376266240000.0, 7771770303897600.0, 1187353
 _THETA13 = 5.371920351148152
 
 
-def _expm(X: np.ndarray) -> np.ndarray:
+def expm(X: np.ndarray) -> np.ndarray:
     """Matrix exponential of a stack of square matrices (last two axes)."""
     X = np.asarray(X)
     norm = np.max(np.sum(np.abs(X), axis=-2), axis=-1)
@@ -164,7 +164,7 @@ def _march(M: np.ndarray, depth: float, start: np.ndarray, upward: bool, n: int)
     ``c_j = R[j] c_{j+1}`` (upward) or ``c_{j+1} = R[j] c_j`` (downward).
     """
     h = depth / n
-    step = _expm(M * (-h if upward else h))
+    step = expm(M * (-h if upward else h))
     B = M.shape[0]
     Y = np.empty((n + 1, B, 4, 2), dtype=complex)
     R = np.empty((n, B, 2, 2), dtype=complex)
@@ -204,7 +204,7 @@ def _solve_modes(kappa: np.ndarray, z: np.ndarray, depth: float, A: np.ndarray, 
     jn = np.clip(np.ceil(z / h - 1e-12).astype(int), 0, n)
     dz = z - jn * h                                   # in [-h, 0]
     base = np.einsum("jbik,jbk->bji", Y[jn], c[jn])   # (B, Nz, 4) state at node jn
-    prop = _expm(M[:, None] * dz[None, :, None, None])  # (B, Nz, 4, 4)
+    prop = expm(M[:, None] * dz[None, :, None, None])  # (B, Nz, 4, 4)
     po = np.einsum("bzik,bzk->bzi", prop, base)
     out = np.empty(po.shape[:2] + (NDIR,), dtype=complex)
     out[..., _O] = po

@@ -33,7 +33,7 @@ ADDED_SINCE_FIXTURES = {"@bottom", "@inactive_nodes",
                         "@inflow_state", "solver@surface_force", "solver@wall_force",
                         "solver/residual_solve"}
 #: Scene keys a scene as solved states since the fixtures were written: (table, key).
-SCENE_KEYS_SINCE_FIXTURES = {("domain", "bottom"), ("domain", "boundary")}
+SCENE_KEYS_SINCE_FIXTURES = {("domain", "bottom"), ("domain", "boundary"), ("model", "equations")}
 #: Root attributes that say when, how and by what the file was made, not what it holds.
 PROVENANCE = {"created", "command_line", "git_commit", "initial_guess", "fcm_petsc_version",
               "petsc_version", "petsc4py_version", "mpi4py_version", "h5py_version",

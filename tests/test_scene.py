@@ -114,7 +114,9 @@ def test_defaults_are_filled_in():
     assert set(written["domain"]) == {"width", "depth", "spacing", "lateral", "surface", "bottom",
                                       "boundary"}
     assert s.domain.bottom == "open"
-    assert set(written["model"]) == {"effects", "merge_weight", "linearize", "background"}
+    assert set(written["model"]) == {"equations", "effects", "merge_weight", "linearize",
+                                     "background"}
+    assert s.model.equations == "chains"
 
 
 def test_background_default_follows_merging():

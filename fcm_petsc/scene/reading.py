@@ -22,8 +22,8 @@ from ..errors import SceneError
 from ..physics import model as fcm_model
 from ..physics.loads import mean_load_state, net_force
 from ..solve.config import FCM_OPTIONS
-from .schema import (BOTTOMS, BOUNDARIES, EFFECTS, LATERAL, BackgroundSpec, Domain, Load, Model,
-                     Numerics, Output, Scene)
+from .schema import (BOTTOMS, BOUNDARIES, EFFECTS, EQUATIONS, LATERAL, BackgroundSpec, Domain,
+                     Load, Model, Numerics, Output, Scene)
 from .text import is_text, kind_of, shown, toml_key, toml_value
 
 _TABLES = ("domain", "model", "loads", "numerics", "solver", "output")
@@ -70,7 +70,8 @@ def scene_from_dict(d: dict, source: str = "<dict>") -> Scene:
                            "boundary"))
     domain = _read_domain(domain_table)
     model = _read_model(_Table(source, "[model]", d.get("model", {}),
-                               ("effects", "merge_weight", "linearize", "background")))
+                               ("equations", "effects", "merge_weight", "linearize",
+                                "background")))
     _check_walls(source, domain, model)
     loads = d.get("loads", [])
     if not isinstance(loads, list):
@@ -228,7 +229,8 @@ def _read_model(t: _Table) -> Model:
     t.require("merge_weight", merge_weight, 0 < merge_weight <= 1, "must be in (0, 1]")
     linearize = t.boolean("linearize", False)
     spec, background = _read_background(t, effects, merge_weight)
-    return Model(effects, merge_weight, linearize, background, spec)
+    equations = t.string("equations", EQUATIONS[0], EQUATIONS)
+    return Model(effects, merge_weight, linearize, background, spec, equations)
 
 
 def _read_background(t: _Table, effects: tuple[str, ...],

@@ -20,6 +20,8 @@ from .text import toml_value
 
 #: Terms of the source ``S(P)`` a scene may switch on, in canonical order.
 EFFECTS = ("splitting", "merging")
+#: The equations a scene is solved with, the default first: the six-direction chain equations.
+EQUATIONS = ("chains",)
 LATERAL = ("open", "periodic", "wall")
 BOTTOMS = ("open", "wall")
 #: What enters through the bottom (and open sides): see `Domain`.
@@ -96,7 +98,8 @@ class Model:
     ``merge_weight`` is φ0 (dimensionless, 0 < φ0 <= 1); ``linearize`` solves for the perturbation
     about the background; ``background`` holds the six background densities P_k (units of σ) and
     ``background_spec`` what the scene said: ``"isotropic"``, ``"zero"``,
-    ``{"family": "A" | "B", "q": q}`` or a list of six floats.
+    ``{"family": "A" | "B", "q": q}`` or a list of six floats; ``equations`` the equations
+    solved, one of `EQUATIONS`.
     """
 
     effects: tuple[str, ...] = EFFECTS
@@ -104,6 +107,7 @@ class Model:
     linearize: bool = False
     background: tuple[float, ...] = (1.0,) * fcm_model.NDIR
     background_spec: BackgroundSpec = "isotropic"
+    equations: str = EQUATIONS[0]
 
     @property
     def merging(self) -> bool:
@@ -164,8 +168,9 @@ class Scene:
         m = self.model
         sections = [
             ("[domain]", dataclasses.asdict(self.domain)),
-            ("[model]", {"effects": list(m.effects), "merge_weight": m.merge_weight,
-                         "linearize": m.linearize, "background": m.background_spec}),
+            ("[model]", {"equations": m.equations, "effects": list(m.effects),
+                         "merge_weight": m.merge_weight, "linearize": m.linearize,
+                         "background": m.background_spec}),
             *(("[[loads]]", dataclasses.asdict(load)) for load in self.loads),
             ("[numerics]", dataclasses.asdict(self.numerics)),
             ("[solver]", self.solver),

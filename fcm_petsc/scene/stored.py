@@ -43,7 +43,8 @@ def stored_scene(table: dict[str, Any], background: np.ndarray | None = None,
                                    "version knows, and no densities were given")
         densities = np.asarray(background, dtype=float)
     model = Model(tuple(effects), merge_weight, bool(model_t.get("linearize", False)),
-                  tuple(float(p) for p in densities), spec)
+                  tuple(float(p) for p in densities), spec,
+                  _text(model_t, "model", "equations", Model().equations))
     loads = table.get("loads", [])
     if not isinstance(loads, list):
         raise StoredSceneError(f"{source}: loads is not an array of tables")

@@ -56,9 +56,20 @@ class OutputFile:
         return self.nx * self.spacing
 
     @property
+    def grid(self) -> str:
+        """The nodes: ``triangular`` (the chains' lattice) or ``cartesian`` (a large-scale
+        solution's grid)."""
+        return self.provenance.get("grid", "triangular")
+
+    @property
+    def row_spacing(self) -> float:
+        """Depth between rows: ``h·√3/2`` on the lattice, ``h`` on a Cartesian grid."""
+        return self.spacing * (1.0 if self.grid == "cartesian" else ROW_FACTOR)
+
+    @property
     def bottom(self) -> float:
-        """Depth of the last row, ``(nz − 1)·h·√3/2``."""
-        return (self.nz - 1) * self.spacing * ROW_FACTOR
+        """Depth of the last row, ``(nz − 1)`` row spacings."""
+        return (self.nz - 1) * self.row_spacing
 
     @property
     def row_depths(self) -> np.ndarray:
@@ -113,9 +124,13 @@ def _read_checked(path: Path, handle: h5py.File) -> OutputFile:
     nz, nx, spacing = stored.nz, stored.nx, stored.spacing
     attrs = handle.attrs
     x, z = handle["x"][()].astype(float), handle["z"][()].astype(float)
-    x_lattice, z_lattice = node_coordinates(nz, nx, spacing)
-    if max(np.max(np.abs(x - x_lattice)), np.max(np.abs(z - z_lattice))) > 1e-9 * spacing * (nx + nz):
-        raise OutputFileError(f"{path}: x, z are not the triangular lattice of spacing {spacing}")
+    grid = layout.plain(attrs.get("grid", "triangular"))
+    if grid == "cartesian":
+        x_nodes, z_nodes = np.meshgrid(np.arange(nx) * spacing, np.arange(nz) * spacing)
+    else:
+        x_nodes, z_nodes = node_coordinates(nz, nx, spacing)
+    if max(np.max(np.abs(x - x_nodes)), np.max(np.abs(z - z_nodes))) > 1e-9 * spacing * (nx + nz):
+        raise OutputFileError(f"{path}: x, z are not the {grid} grid of spacing {spacing}")
 
     solver_attrs = handle[layout.SOLVER].attrs
     solver = {name: layout.plain(solver_attrs[name]) for name in solver_attrs}

@@ -62,7 +62,7 @@ def horizontal_response(out: OutputFile, depth: float) -> Profile:
     grid covers the x range both rows share (open sides) or one full period, both ends included
     (periodic sides).  ValueError for a depth outside the lattice.
     """
-    r = depth / (out.spacing * ROW_FACTOR)
+    r = depth / out.row_spacing
     if not -_TOL <= r <= out.nz - 1 + _TOL:
         raise ValueError(f"{out.path}: depth {depth} outside the lattice [0, {out.bottom:.6g}]")
     j = min(max(int(math.floor(r)), 0), out.nz - 2)
@@ -99,8 +99,9 @@ def force_plane_response(out: OutputFile, distance: float, load: Load | None = N
     s = np.arange(-reach, reach + 1) * step
     x = load.x + distance * fx + s * tx
     z = distance * fz + s * tz
-    values = lattice_interpolate(normal_stress_response(out, (fx, fz)), x, z, out.spacing,
-                                 out.periodic)
+    field = normal_stress_response(out, (fx, fz))
+    values = (grid_interpolate(field, x, z, out.spacing, out.periodic) if out.grid == "cartesian"
+              else lattice_interpolate(field, x, z, out.spacing, out.periodic))
     if out.periodic:
         values[np.abs(s * tx) > out.period / 2 + _TOL] = np.nan
     centre = reach
@@ -114,3 +115,23 @@ def force_plane_response(out: OutputFile, distance: float, load: Load | None = N
     return Profile(level=float(distance), coord=s[keep], x=x[keep], z=z[keep], normal=(fx, fz),
                    response=values[keep],
                    elastic=elastic_normal_stress(x[keep], z[keep], (fx, fz), out.loads))
+
+
+def grid_interpolate(field: np.ndarray, x: np.ndarray, z: np.ndarray, spacing: float,
+                     periodic: bool) -> np.ndarray:
+    """Bilinear interpolation of a field on a Cartesian grid (nodes at ``(i h, j h)``) at the
+    points ``x``, ``z``; NaN outside the grid (x wrapped with period ``nx h`` when periodic)."""
+    nz, nx = field.shape
+    c, r = np.asarray(x, dtype=float) / spacing, np.asarray(z, dtype=float) / spacing
+    inside = (r >= -_TOL) & (r <= nz - 1 + _TOL)
+    if periodic:
+        c = np.mod(c, nx)
+    else:
+        inside &= (c >= -_TOL) & (c <= nx - 1 + _TOL)
+    j = np.clip(np.floor(r).astype(int), 0, nz - 2)
+    i = np.clip(np.floor(c).astype(int), 0, nx - 1 if periodic else nx - 2)
+    t, a = np.clip(r - j, 0.0, 1.0), np.clip(c - i, 0.0, 1.0)
+    i1 = (i + 1) % nx if periodic else i + 1
+    value = ((1 - a) * (1 - t) * field[j, i] + a * (1 - t) * field[j, i1]
+             + (1 - a) * t * field[j + 1, i] + a * t * field[j + 1, i1])
+    return np.where(inside, value, np.nan)

@@ -21,14 +21,35 @@ from ..chains.initial import from_file
 from ..chains.lattice import Lattice
 from ..chains.problem import Problem
 from ..chains.solver import solve
-from ..errors import EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, SceneError
+from ..errors import (EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, SceneError,
+                      UsageError)
 from ..files.layout import RootAttributes, SolverAttributes, SolverSeries
 from ..files.output import check_writable, write
 from ..files.provenance import available_memory_bytes, git_commit, ranks_on_node
+from ..largescale.grid import grid_shape
+from ..largescale.problem import LargeScaleProblem
+from ..largescale.run import solve_scene
 from ..scene import Scene, estimate_memory_bytes, load_scene
 from ..solve.config import SolverConfig
 from ..solve.stats import SolveStats
 from ..version import __version__
+
+
+@dataclass
+class Solved:
+    """A solved scene, ready to be written: its ``grid`` (lattice or Cartesian grid), the owned
+    ``densities``, further ``fields`` by dataset name, the solve's ``stats``, the
+    ``diagnostics``, the background and inflow states, a ``note`` for the summary line, and
+    the layout's description of the grid's ``inactive_nodes``."""
+    grid: object
+    densities: np.ndarray
+    fields: dict[str, np.ndarray]
+    stats: SolveStats
+    diagnostics: Diagnostics
+    background: np.ndarray
+    inflow_state: np.ndarray
+    note: str
+    inactive_nodes: str = "none"
 
 
 @dataclass
@@ -95,22 +116,36 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     config = SolverConfig.resolve(scene.solver)
+    large_scale = scene.model.equations == "large-scale"
+    problem = LargeScaleProblem.from_scene(scene) if large_scale else Problem.from_scene(scene)
     path = output_path(scene, output)
     check_writable(path, overwrite)
     check_memory(scene, comm)
-    nz, nx = scene.domain.shape
-    problem = Problem.from_scene(scene)
+    if large_scale and initial_guess is not None:
+        raise UsageError("--initial-guess: the large-scale equations are linear and need none")
     fill = None if initial_guess is None else from_file(initial_guess, problem)
-    log(f"fcm-petsc {__version__}: {scene.source}: {nz} x {nx} lattice, spacing "
-        f"{scene.domain.spacing:g}, {scene.domain.unknowns:,} unknowns, {comm.getSize()} rank(s)")
-    lattice = Lattice.for_domain(scene.domain, comm)
-    solution = solve(problem, lattice, scene.solver, log=log, scheme=scene.numerics.scheme,
-                     config=config, initial=None if fill is None else partial(fill, lattice))
-    stats = solution.stats
+    nz, nx = (grid_shape(scene.domain.width, scene.domain.depth, scene.domain.spacing,
+                         scene.domain.periodic) if large_scale else scene.domain.shape)
+    kind, per_node = ("grid", 2) if large_scale else ("lattice", 6)
+    log(f"fcm-petsc {__version__}: {scene.source}: {nz} x {nx} {kind}, spacing "
+        f"{scene.domain.spacing:g}, {per_node * nz * nx:,} unknowns, {comm.getSize()} rank(s)")
+    if large_scale:
+        r = solve_scene(scene, problem, comm, config, log)
+        solved = Solved(r.grid, r.densities, {"J": r.current}, r.stats, r.diagnostics,
+                        problem.background, problem.background, r.note)
+    else:
+        lattice = Lattice.for_domain(scene.domain, comm)
+        solution = solve(problem, lattice, scene.solver, log=log, scheme=scene.numerics.scheme,
+                         config=config, initial=None if fill is None else partial(fill, lattice))
+        P = solution.densities()
+        solved = Solved(lattice, P, {}, solution.stats,
+                        check(lattice, P, problem.background, problem.applied_force()),
+                        problem.background, problem.total_density(problem.inflow_state), "",
+                        "last node of every odd row" if lattice.side_walls else "none")
+    stats, diag, grid = solved.stats, solved.diagnostics, solved.grid
     log(stats.multigrid)
-    P = solution.densities()
-    diag = check(lattice, P, problem.background, problem.applied_force())
-    write(path, lattice, P, _root_attributes(scene, problem, lattice, stats.options, initial_guess),
+    write(path, grid, solved.densities,
+          _root_attributes(scene, solved, stats.options, initial_guess),
           _solver_attributes(stats, diag),
           SolverSeries(residual_history=stats.residual_history,
                        residual_solve=stats.residual_solve,
@@ -119,32 +154,36 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
                        level_unknowns=[s.unknowns for s in stats.levels],
                        level_newton_iterations=[s.newton_iterations for s in stats.levels],
                        level_linear_iterations=[s.linear_iterations for s in stats.levels],
-                       level_seconds=[s.own_seconds for s in stats.levels]))
+                       level_seconds=[s.own_seconds for s in stats.levels]),
+          extra_fields=solved.fields)
     log(f"{'converged' if stats.converged else 'not converged'} ({stats.reason}): "
         f"{stats.newton_iterations} Newton steps, {stats.linear_iterations} linear iterations, "
-        f"{lattice.unknowns:,} unknowns, setup {stats.setup_seconds:.2f} s, solve "
-        f"{stats.solve_seconds:.2f} s on the fine lattice; {_all_levels(stats)}; min density "
-        f"{diag.min_density:.4g}, {diag.force_summary()}, wrote {path}")
+        f"{grid.unknowns:,} unknowns, setup {stats.setup_seconds:.2f} s, solve "
+        f"{stats.solve_seconds:.2f} s on the fine {kind}; {_all_levels(stats)}; min density "
+        f"{diag.min_density:.4g}, {diag.force_summary()}{solved.note}, wrote {path}")
     return RunResult(scene, path, stats, diag)
 
 
-def _root_attributes(scene: Scene, problem: Problem, lattice: Lattice,
-                     options: dict[str, str], initial_guess) -> RootAttributes:
+def _root_attributes(scene: Scene, solved: Solved, options: dict[str, str],
+                     initial_guess) -> RootAttributes:
     import h5py
     import mpi4py
+    lattice = solved.grid
     mpi = lattice.da.getComm().tompi4py()
     return RootAttributes(
         scene=scene.to_toml(),
-        background=problem.background,
-        inflow_state=problem.total_density(problem.inflow_state),
+        equations=scene.model.equations,
+        grid="cartesian" if scene.model.equations == "large-scale" else "triangular",
+        background=solved.background,
+        inflow_state=solved.inflow_state,
         spacing=lattice.h, nx=lattice.nx, nz=lattice.nz,
         width=scene.domain.width, depth=scene.domain.depth,
         lateral=scene.domain.lateral, surface=scene.domain.surface,
         bottom=scene.domain.bottom,
         # with side walls the last node of every odd row lies h/2 past the right wall: its
         # P and stresses are NaN (its x, z are the lattice's)
-        inactive_nodes="last node of every odd row" if lattice.side_walls else "none",
-        linearized=problem.linearized,
+        inactive_nodes=solved.inactive_nodes,
+        linearized=scene.model.linearize,
         fcm_petsc_version=__version__,
         petsc_version=".".join(str(v) for v in PETSc.Sys.getVersion()),
         petsc4py_version=petsc4py.__version__,

@@ -69,6 +69,13 @@ class ChainEquations:
     def load_factor(self, value: float) -> None:
         self.discretisation.load_factor = value
 
+    def solver_defaults(self, parallel: bool) -> None:
+        """None: the driver's tables of PETSc defaults are the chain equations'."""
+        return None
+
+    def configure_snes(self, snes: PETSc.SNES) -> None:
+        """Nothing: the lattice multigrid is built by the equations, not from a DM."""
+
     def residual(self, U_local: np.ndarray) -> np.ndarray:
         return self.discretisation.residual(U_local)
 

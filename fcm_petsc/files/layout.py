@@ -88,11 +88,18 @@ def entries(record: type) -> tuple[Entry, ...]:
 FIELDS = (
     Entry("P", "float64", ("nz", "nx", model.NDIR),
           "chain densities P_k, k = 0..5 along `directions`", True),
-    Entry("x", "float64", ("nz", "nx"), "node abscissa x = (i + (j mod 2)/2) h (λ)", True),
-    Entry("z", "float64", ("nz", "nx"), "node depth z = j h √3/2 below the surface (λ)", True),
+    Entry("x", "float64", ("nz", "nx"), "node abscissa (λ): x = (i + (j mod 2)/2) h on the "
+          "triangular lattice, x = i h on a Cartesian grid", True),
+    Entry("z", "float64", ("nz", "nx"), "node depth below the surface (λ): z = j h √3/2 on the "
+          "triangular lattice, z = j h on a Cartesian grid", True),
     *(Entry(f"stress/{c}", "float64", ("nz", "nx"),
             f"σ_{c} = Σ_k n_k{c[0]} n_k{c[1]} P_k (compression positive)", True)
       for c in STRESS_COMPONENTS),
+)
+#: Field datasets a method writes beside `FIELDS`.
+OPTIONAL_FIELDS = (
+    Entry("J", "float64", ("nz", "nx", 2), "chain current J = Σ_k n_k (P_k − P_bg,k), (x, z): "
+          "the unknown of the large-scale equations (`equations = \"large-scale\"`)"),
 )
 
 
@@ -104,6 +111,10 @@ class RootAttributes:
                                 default=SCHEMA_VERSION)
     scene: str = _item("string", "the scene as solved: TOML with every default filled in",
                        required=True)
+    equations: str = _item("string", "the equations solved: `chains` (the six chain directions) "
+                           "or `large-scale` (their constitutive limit)", default="chains")
+    grid: str = _item("string", "the nodes: `triangular` (the chains' lattice) or `cartesian` "
+                      "(the large-scale equations' grid)", default="triangular")
     background: np.ndarray = _item("float64", "uniform background densities P_k", (model.NDIR,),
                                    True)
     inflow_state: np.ndarray = _item(
@@ -228,8 +239,8 @@ class SolverSeries:
 ROOT = entries(RootAttributes) + WRITER_ATTRIBUTES
 SOLVER_ATTRIBUTES = entries(SolverAttributes)
 #: Every dataset, by its path from the root.
-DATASETS = FIELDS + tuple(dataclasses.replace(e, name=f"{SOLVER}/{e.name}")
-                          for e in entries(SolverSeries))
+DATASETS = FIELDS + OPTIONAL_FIELDS + tuple(dataclasses.replace(e, name=f"{SOLVER}/{e.name}")
+                                            for e in entries(SolverSeries))
 
 
 # -- writing ---------------------------------------------------------------------------------
@@ -246,10 +257,13 @@ def field_values(P: np.ndarray, x: np.ndarray, z: np.ndarray) -> dict[str, np.nd
     return {e.name: np.ascontiguousarray(values[e.name], dtype=e.kind) for e in FIELDS}
 
 
-def create_fields(f: h5py.File, nz: int, nx: int) -> dict[str, h5py.Dataset]:
-    """Create the `FIELDS` datasets of an ``nz`` x ``nx`` lattice in ``f``; return them by name."""
+def create_fields(f: h5py.File, nz: int, nx: int,
+                  optional: tuple[str, ...] = ()) -> dict[str, h5py.Dataset]:
+    """Create the `FIELDS` datasets of an ``nz`` x ``nx`` grid in ``f``, and the
+    `OPTIONAL_FIELDS` named in ``optional``; return them by name."""
+    chosen = FIELDS + tuple(e for e in OPTIONAL_FIELDS if e.name in optional)
     return {e.name: f.create_dataset(e.name, shape=e.expected_shape(nz, nx), dtype=e.kind)
-            for e in FIELDS}
+            for e in chosen}
 
 
 def write_metadata(f: h5py.File, root: RootAttributes, solver: SolverAttributes,
@@ -283,17 +297,22 @@ def summary(path: Path, nz: int, nx: int, solver: SolverAttributes) -> dict[str,
     return {"file": str(path), "nz": nz, "nx": nx, **plain(solver, strict_json=True)}
 
 
-def xdmf(h5_name: str, nz: int, nx: int) -> str:
-    """XDMF 2 text exposing ``P0..P5`` and the stresses on the 2DSMesh of ``x``, ``z``."""
+def xdmf(h5_name: str, nz: int, nx: int, optional: tuple[str, ...] = ()) -> str:
+    """XDMF 2 text exposing ``P0..P5``, the stresses and, where written (``optional``), the
+    current's components ``Jx``, ``Jz`` on the 2DSMesh of ``x``, ``z``."""
     def data(path: str, dims: str) -> str:
         return (f'<DataItem Dimensions="{dims}" NumberType="Float" Precision="8" '
                 f'Format="HDF">{h5_name}:/{path}</DataItem>')
 
-    attrs = [f'<Attribute Name="P{k}" AttributeType="Scalar" Center="Node">'
-             f'<DataItem ItemType="HyperSlab" Dimensions="{nz} {nx}" Type="HyperSlab">'
-             f'<DataItem Dimensions="3 3" Format="XML">0 0 {k} 1 1 1 {nz} {nx} 1</DataItem>'
-             f'{data("P", f"{nz} {nx} {model.NDIR}")}</DataItem></Attribute>'
-             for k in range(model.NDIR)]
+    def component(name: str, dataset: str, k: int, n: int) -> str:
+        return (f'<Attribute Name="{name}" AttributeType="Scalar" Center="Node">'
+                f'<DataItem ItemType="HyperSlab" Dimensions="{nz} {nx}" Type="HyperSlab">'
+                f'<DataItem Dimensions="3 3" Format="XML">0 0 {k} 1 1 1 {nz} {nx} 1</DataItem>'
+                f'{data(dataset, f"{nz} {nx} {n}")}</DataItem></Attribute>')
+
+    attrs = [component(f"P{k}", "P", k, model.NDIR) for k in range(model.NDIR)]
+    if "J" in optional:
+        attrs += [component(f"J{c}", "J", k, 2) for k, c in enumerate("xz")]
     attrs += [f'<Attribute Name="stress_{c}" AttributeType="Scalar" Center="Node">'
               f'{data(f"stress/{c}", f"{nz} {nx}")}</Attribute>' for c in STRESS_COMPONENTS]
     body = "\n      ".join(attrs)

@@ -42,12 +42,14 @@ def _h5py():
 
 
 def write(path: Path, lattice, P: np.ndarray, root: RootAttributes, solver: SolverAttributes,
-          series: SolverSeries) -> None:
+          series: SolverSeries, extra_fields: dict[str, np.ndarray] | None = None) -> None:
     """Write the run's HDF5 file and its sidecars (collective over the lattice's ranks).
 
     ``P`` is this rank's owned block ``(ny, nx, 6)`` (written NaN at the lattice's inactive
     nodes, which are no point of the box); ``root`` goes on the root, ``solver`` and
-    ``series`` into group ``solver``.  Rank 0's records are written (HDF5 metadata must be the
+    ``series`` into group ``solver``; ``extra_fields`` are owned blocks of
+    `~fcm_petsc.files.layout.OPTIONAL_FIELDS` by name.  ``lattice`` is the solution's grid
+    (``da``, ``block``, ``nz``, ``nx``, ``inactive``, ``owned_coordinates``).  Rank 0's records are written (HDF5 metadata must be the
     same on every rank; timings differ slightly between ranks).
     """
     h5py = _h5py()
@@ -60,6 +62,7 @@ def write(path: Path, lattice, P: np.ndarray, root: RootAttributes, solver: Solv
     inactive = lattice.inactive.reshape(b.shape)
     blocks = layout.field_values(np.where(inactive[..., None], np.nan, P),
                                  *lattice.owned_coordinates())
+    extra = {name: np.ascontiguousarray(v, dtype=float) for name, v in (extra_fields or {}).items()}
     error = None
     try:
         collective = bool(h5py.get_config().mpi)
@@ -70,8 +73,9 @@ def write(path: Path, lattice, P: np.ndarray, root: RootAttributes, solver: Solv
         else:
             raise OutputError("this h5py has no MPI support: cannot write from several ranks")
         with f:
-            for name, dset in layout.create_fields(f, lattice.nz, lattice.nx).items():
-                _write_block(dset, sl, blocks[name], collective)
+            for name, dset in layout.create_fields(f, lattice.nz, lattice.nx,
+                                                   tuple(extra)).items():
+                _write_block(dset, sl, {**blocks, **extra}[name], collective)
             layout.write_metadata(f, root, solver, series)
             layout.mark_complete(f)
     except (OSError, OutputError) as exc:
@@ -85,7 +89,7 @@ def write(path: Path, lattice, P: np.ndarray, root: RootAttributes, solver: Solv
     if mpi.rank == 0:
         os.replace(tmp, path)
         side = sidecar_paths(path)
-        _atomic_text(side["xmf"], layout.xdmf(path.name, lattice.nz, lattice.nx))
+        _atomic_text(side["xmf"], layout.xdmf(path.name, lattice.nz, lattice.nx, tuple(extra)))
         summary = layout.summary(path, lattice.nz, lattice.nx, solver)
         _atomic_text(side["json"], json.dumps(summary, indent=2) + "\n")
     mpi.Barrier()

@@ -163,3 +163,37 @@ def bottom_robin(
     """
     BJ, Bs, _ = bottom_condition(background, merge_weight, merging, form="exact")
     return -np.linalg.solve(Bs, BJ)
+
+
+#: A mode of the exact side problem, besides the fastest one of each sign, counts as a boundary
+#: layer where it has no partner of the opposite rate and the large-scale equations' nearest root
+#: of its sign is off by more than this factor: they then do not carry it (family A at q <= 0.6:
+#: the exact 4.45 of q = 0.5 against the large-scale 11.7; at q = 0.7, 2.00 against 2.67 is
+#: carried).  Paired modes (family B, mirror-symmetric) are carried: a pair taken as layers
+#: would leave one relation on a side, not two.
+LAYER_RATIO = 1.5
+
+
+def side_layers(background: np.ndarray, merge_weight: float = 1.0, merging: bool = True,
+                side: Literal["left", "right"] = "left") -> int:
+    """How many modes of the exact side problem to treat as boundary layers on ``side``
+    (``n_fast`` of :func:`side_condition`): the fastest pair, and one more where a mode that
+    decays into the domain from this side is not carried by the large-scale equations
+    (:data:`LAYER_RATIO`)."""
+    e = expansion(background, merge_weight, merging)
+    rates = side_spectrum(background, merge_weight, merging)
+    scale = float(np.max(np.abs(rates)))
+    nonzero = [r for r in rates[:-2] if abs(r) > 1e-6 * scale]
+    unpaired = [r for r in nonzero if min(abs(r + q) for q in rates) > 1e-6 * scale]
+    into = [r for r in unpaired if (r.real < 0) == (side == "left")]
+    if not into:
+        return 2
+    third = max(into, key=abs)
+    # roots s of det(L_xbxd s + K_xbc) = 0: the large-scale equations' own x-rates
+    carried = [r for r in np.linalg.eigvals(np.linalg.solve(e.L[0, :, 0, :], -e.K[0]))
+               if abs(r) > 1e-12 and np.sign(r.real) == np.sign(third.real)]
+    if not carried:
+        return 3
+    nearest = min(carried, key=lambda r: abs(np.log(abs(r) / abs(third))))
+    ratio = max(abs(nearest), abs(third)) / min(abs(nearest), abs(third))
+    return 3 if ratio > LAYER_RATIO else 2

@@ -21,7 +21,7 @@ from .text import toml_value
 #: Terms of the source ``S(P)`` a scene may switch on, in canonical order.
 EFFECTS = ("splitting", "merging")
 #: The equations a scene is solved with, the default first: the six-direction chain equations.
-EQUATIONS = ("chains",)
+EQUATIONS = ("chains", "large-scale")
 LATERAL = ("open", "periodic", "wall")
 BOTTOMS = ("open", "wall")
 #: What enters through the bottom (and open sides): see `Domain`.

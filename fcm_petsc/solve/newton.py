@@ -85,6 +85,7 @@ class NewtonSolver:
         self.F = self.X.duplicate()
         self._local = space.da.createLocalVec()
         self.snes = PETSc.SNES().create(comm=space.da.getComm())
+        equations.configure_snes(self.snes)
         if config.options_prefix:
             self.snes.setOptionsPrefix(config.options_prefix)
         self.snes.setFunction(self.function, self.F)

@@ -90,10 +90,13 @@ COARSE_SNES_RTOL = 1e-2
 
 @contextmanager
 def solver_options(scene_options: dict[str, str], linear: bool,
-                   parallel: bool = False) -> Iterator[set[str]]:
+                   parallel: bool = False,
+                   defaults: dict[str, str] | None = None) -> Iterator[set[str]]:
     """Insert the scene's options, then the defaults, where not already set; remove them after.
 
-    ``parallel``: the solve runs on more than one rank (:data:`PARALLEL_DEFAULTS` apply).
+    ``defaults``: those of the equations solved (default: the chain equations', the tables
+    here, for a ``linear`` problem or not and, on more than one rank (``parallel``),
+    :data:`PARALLEL_DEFAULTS`).
 
     Yields the names of the defaults inserted (so that "unused" warnings can leave them out).
     The command line, already in the database, wins over both; nothing leaks into a later
@@ -102,8 +105,9 @@ def solver_options(scene_options: dict[str, str], linear: bool,
     """
     db = _database()
     inserted: dict[str, str] = {}
-    defaults = dict(COMMON_DEFAULTS, **(LINEAR_DEFAULTS if linear else NONLINEAR_DEFAULTS),
-                    **(PARALLEL_DEFAULTS if parallel else {}))
+    if defaults is None:
+        defaults = dict(COMMON_DEFAULTS, **(LINEAR_DEFAULTS if linear else NONLINEAR_DEFAULTS),
+                        **(PARALLEL_DEFAULTS if parallel else {}))
     for source in (scene_options, defaults):
         for name, value in source.items():
             if name not in FCM_OPTIONS and not db.hasName(name):

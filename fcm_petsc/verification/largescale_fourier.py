@@ -122,3 +122,30 @@ def halfspace_stress(
         dJ0 = np.linalg.solve(exp.L[1, :, 1, :], F0)
         sig0 = np.einsum("abd,d->ab", exp.L[:, :, 1, :], dJ0)
     return sig + sig0
+
+
+def slab_response(exp: Expansion, x: np.ndarray, z: np.ndarray, width: float, depth: float,
+                  loads, bottom: Literal["exact", "reconstruct"] = "exact"
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The large-scale solution ``J`` (Nz, Nx, 2) and ``∇J`` (Nz, Nx, 2, 2; ``[..., c, d] =
+    ∂_c J_d``) at the points ``x`` × ``z`` of an x-periodic slab of ``width`` and ``depth``
+    (traction surface, open bottom), summed over the Fourier modes of Gaussian ``loads``
+    (objects with ``x``, ``force``, ``angle`` in degrees, ``width``; the sum cut where the
+    omitted weight is below 1e-15, as :func:`.exact.fourier_cutoff`)."""
+    from .exact import fourier_cutoff
+    x, z = np.asarray(x, dtype=float), np.asarray(z, dtype=float)
+    sigma = min((ld.width for ld in loads), default=1.0) or 1.0
+    kap = 2 * np.pi * np.arange(fourier_cutoff(width, sigma) + 1) / width
+    top = np.zeros((kap.size, 2), dtype=complex)
+    for ld in loads:
+        a = math.radians(ld.angle)
+        coef = np.exp(-0.5 * (kap * ld.width) ** 2 - 1j * kap * ld.x) / width
+        coef[1:] *= 2                              # the real part of ± κ together
+        top += ld.force * coef[:, None] * np.array([math.cos(a), math.sin(a)])
+    Y = np.concatenate([slab_modes(exp, kap[s:s + 256], z, depth, top[s:s + 256], bottom)
+                        for s in range(0, kap.size, 256)])
+    ph = np.exp(1j * np.outer(kap, x))
+    J = np.real(np.einsum("bx,bzd->zxd", ph, Y[..., :2]))
+    dz = np.real(np.einsum("bx,bzd->zxd", ph, Y[..., 2:]))
+    dx = np.real(np.einsum("bx,bzd->zxd", 1j * kap[:, None] * ph, Y[..., :2]))
+    return J, np.stack([dx, dz], axis=-2)

@@ -130,7 +130,8 @@ def _read_checked(path: Path, handle: h5py.File) -> OutputFile:
     else:
         x_nodes, z_nodes = node_coordinates(nz, nx, spacing)
     if max(np.max(np.abs(x - x_nodes)), np.max(np.abs(z - z_nodes))) > 1e-9 * spacing * (nx + nz):
-        raise OutputFileError(f"{path}: x, z are not the {grid} grid of spacing {spacing}")
+        kind = "Cartesian grid" if grid == "cartesian" else "triangular lattice"
+        raise OutputFileError(f"{path}: x, z are not the {kind} of spacing {spacing}")
 
     solver_attrs = handle[layout.SOLVER].attrs
     solver = {name: layout.plain(solver_attrs[name]) for name in solver_attrs}

@@ -31,7 +31,7 @@ ADDED_SINCE_FIXTURES = {"@bottom", "@inactive_nodes",
                         "solver/level_unknowns", "solver/level_newton_iterations",
                         "solver/level_linear_iterations", "solver/level_seconds",
                         "@inflow_state", "solver@surface_force", "solver@wall_force",
-                        "solver/residual_solve"}
+                        "solver/residual_solve", "@equations", "@grid"}
 #: Scene keys a scene as solved states since the fixtures were written: (table, key).
 SCENE_KEYS_SINCE_FIXTURES = {("domain", "bottom"), ("domain", "boundary"), ("model", "equations")}
 #: Root attributes that say when, how and by what the file was made, not what it holds.
@@ -137,9 +137,12 @@ def test_the_layout_tables_name_everything_fcm_run_writes(name):
         f.visititems(lambda path, obj: datasets.append(path)
                      if isinstance(obj, h5py.Dataset) else None)
         # the fixtures predate ADDED_SINCE_FIXTURES; everything else they hold is in the tables
+        # (but for the fields only the large-scale equations write)
         added = {k.replace("@", "/").split("/")[-1] for k in ADDED_SINCE_FIXTURES}
+        optional = {e.name for e in layout.OPTIONAL_FIELDS}
         assert sorted(datasets) == sorted(e.name for e in layout.DATASETS
-                                          if e.name.split("/")[-1] not in added)
+                                          if e.name.split("/")[-1] not in added
+                                          and e.name not in optional)
         assert sorted(f.attrs) == sorted(e.name for e in layout.ROOT if e.name not in added)
         assert sorted(f[layout.SOLVER].attrs) == sorted(e.name for e in layout.SOLVER_ATTRIBUTES
                                                         if e.name not in added)

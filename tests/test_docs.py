@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from fcm_petsc.largescale.predict import PREFIX as PREDICT_PREFIX
+
 from fcm_petsc.solve.options import COARSE_PREFIX, FCM_OPTIONS
 from fcm_petsc.scene import SceneError, parse_scene, scene_from_dict
 
@@ -101,9 +103,10 @@ def test_fcm_options_named_in_the_docs_exist():
     named = {}
     for page in PAGES:
         for name in _FCM_OPTION.findall(_text(page)):
-            # fcm_petsc* is the package (and its version attribute); fcm_coarse_* are PETSc's
-            # own options under the grid-sequencing prefix, not entries of FCM_OPTIONS
-            if not name.startswith(("fcm_petsc", COARSE_PREFIX)):
+            # fcm_petsc* is the package (and its version attribute); fcm_coarse_* and
+            # fcm_predict_* are PETSc's own options under the grid-sequencing and the
+            # prediction's prefixes, not entries of FCM_OPTIONS
+            if not name.startswith(("fcm_petsc", COARSE_PREFIX, PREDICT_PREFIX)):
                 named.setdefault(name, page.relative_to(ROOT).as_posix())
     assert named, "the docs name no fcm_ option at all: the pattern is broken"
     unknown = {name: page for name, page in named.items() if name not in FCM_OPTIONS}

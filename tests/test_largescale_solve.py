@@ -167,3 +167,23 @@ def test_two_ranks_give_the_one_rank_solution(tmp_path):
         J1, J2 = a["J"][...], b["J"][...]
         assert b.attrs["mpi_size"] == 2
     assert np.max(np.abs(J1 - J2)) < 1e-8 * np.max(np.abs(J1))
+
+
+def test_a_linearised_chain_run_is_told_where_and_when_its_first_density_vanishes(tmp_path):
+    """Before the chains are solved the large-scale equations predict the fraction of the load
+    at which the first density vanishes, and the exit-3 message names it.  A linearised
+    response is linear in the load: the chains' own fraction is P_bg / (P_bg - min P).
+    Measured 40.3 % predicted against 40.1 % on this box (open sides, 48 x 24, spacing 0.5);
+    the issue's bar for using a prediction is 20 %, asserted here at 5 %."""
+    scene = _scene(tmp_path, width=48.0, depth=24.0)
+    scene.write_text(scene.read_text().replace('equations = "large-scale"\n', "")
+                     .replace("x = 16.0", "x = 24.0"))
+    out = tmp_path / "chains.h5"
+    r = fcm_run([scene, "-o", out])
+    assert r.returncode == 3, r.stderr
+    assert "prediction: the large-scale equations predict chain" in r.stdout
+    predicted = float(r.stderr.split("to vanish at ")[1].split(" %")[0]) / 100
+    with h5py.File(out) as f:
+        low = float(f["solver"].attrs["min_density"])
+    measured = 1.0 / (1.0 - low)
+    assert predicted == pytest.approx(measured, rel=0.05)

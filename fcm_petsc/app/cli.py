@@ -85,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
         raise
     warn_unused(result.stats.unused_options)
     if result.status == EXIT_UNPHYSICAL:
-        _error(f"{result.diagnostics.message()}; kept {result.path} with physical = false")
+        cause = f"; {result.cause}" if result.cause else ""
+        _error(f"{result.diagnostics.message()}{cause}; kept {result.path} with physical = false")
     return result.status
 
 

@@ -26,7 +26,8 @@ from ..errors import (EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, Scen
 from ..files.layout import RootAttributes, SolverAttributes, SolverSeries
 from ..files.output import check_writable, write
 from ..files.provenance import available_memory_bytes, git_commit, ranks_on_node
-from ..largescale.grid import grid_shape
+from ..largescale.geometry import grid_shape
+from ..largescale import predict
 from ..largescale.problem import LargeScaleProblem
 from ..largescale.run import solve_scene
 from ..scene import Scene, estimate_memory_bytes, load_scene
@@ -54,11 +55,14 @@ class Solved:
 
 @dataclass
 class RunResult:
-    """What a run produced: the file, the solver's statistics and the checks."""
+    """What a run produced: the file, the solver's statistics and the checks; ``cause`` what
+    the large-scale equations predicted of the first vanishing density ("" where they did not
+    predict it)."""
     scene: Scene
     path: Path
     stats: SolveStats
     diagnostics: Diagnostics
+    cause: str = ""
 
     @property
     def status(self) -> int:
@@ -129,11 +133,16 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     kind, per_node = ("grid", 2) if large_scale else ("lattice", 6)
     log(f"fcm-petsc {__version__}: {scene.source}: {nz} x {nx} {kind}, spacing "
         f"{scene.domain.spacing:g}, {per_node * nz * nx:,} unknowns, {comm.getSize()} rank(s)")
+    cause = ""
     if large_scale:
         r = solve_scene(scene, problem, comm, config, log)
         solved = Solved(r.grid, r.densities, {"J": r.current}, r.stats, r.diagnostics,
                         problem.background, problem.background, r.note)
+        cause = predict.cause(r.vanishing)
     else:
+        if predict.predictable(scene):
+            cause = predict.cause(predict.predicted_vanishing(scene, comm))
+            log(f"prediction: {cause}")
         lattice = Lattice.for_domain(scene.domain, comm)
         solution = solve(problem, lattice, scene.solver, log=log, scheme=scene.numerics.scheme,
                          config=config, initial=None if fill is None else partial(fill, lattice))
@@ -161,7 +170,7 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
         f"{grid.unknowns:,} unknowns, setup {stats.setup_seconds:.2f} s, solve "
         f"{stats.solve_seconds:.2f} s on the fine {kind}; {_all_levels(stats)}; min density "
         f"{diag.min_density:.4g}, {diag.force_summary()}{solved.note}, wrote {path}")
-    return RunResult(scene, path, stats, diag)
+    return RunResult(scene, path, stats, diag, cause)
 
 
 def _root_attributes(scene: Scene, solved: Solved, options: dict[str, str],

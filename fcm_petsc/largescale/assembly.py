@@ -93,7 +93,6 @@ class LargeScaleDiscretisation:
             for m, (bi, bj) in enumerate(CORNERS):
                 S[cell, :, OFFSETS.index((bi - ai, bj - aj)), :] -= E[l, :, m, :]
         self._edges(S, j, i)
-        self.stencil = S
         self.load_factor = 1.0
         #: the right-hand side at the owned nodes, (n_owned, 2)
         self._load = np.zeros((g.owned.size, NCOMP))
@@ -105,6 +104,8 @@ class LargeScaleDiscretisation:
         #: the diagonal of a wall row (the scale of the cells' own diagonal)
         self._wall_diagonal = float(np.max(np.abs(E[0, :, 0, :])))
         self._neighbours = self._neighbour_indices()
+        #: the matrix rows (n_owned, 2, 9, 2): the stencil with the walls' rows and columns
+        self.matrix_values = self._eliminate_walls(S)
 
     def _edges(self, S: np.ndarray, j: np.ndarray, i: np.ndarray) -> None:
         """The Robin terms of the open bottom and open sides (module docstring)."""
@@ -137,7 +138,7 @@ class LargeScaleDiscretisation:
         """``(n_owned, 9)`` ghosted-local node of each neighbour offset, -1 where it is off
         the grid."""
         g = self.grid
-        out = np.full((g.owned.size, len(OFFSETS)), -1, dtype=np.int64)
+        out = np.full((g.owned.size, len(OFFSETS)), -1, dtype=PETSc.IntType)
         for o, (di, dj) in enumerate(OFFSETS):
             jj, ii = g.rows + dj, g.cols + di
             inside = (jj >= 0) & (jj <= g.nz - 1)
@@ -147,11 +148,10 @@ class LargeScaleDiscretisation:
         return out
 
     # -- residual and Jacobian -----------------------------------------------------------
-    def values(self) -> np.ndarray:
-        """The matrix rows ``(n_owned, 2, 9, 2)``: the stencil with the walls' unknowns
-        ``J_n = 0`` eliminated (their columns removed, their rows a unit diagonal: A stays
-        symmetric where it is)."""
-        S = self.stencil.copy()
+    def _eliminate_walls(self, S: np.ndarray) -> np.ndarray:
+        """The stencil ``S`` (modified in place) with the walls' unknowns ``J_n = 0``
+        eliminated: their columns removed, their rows a unit diagonal (A stays symmetric where
+        it is)."""
         wall = self._wall_mask_ghosted()
         nbr = self._neighbours
         for o in range(len(OFFSETS)):
@@ -178,20 +178,14 @@ class LargeScaleDiscretisation:
         return mask
 
     def residual(self, U: np.ndarray) -> np.ndarray:
-        """``F = A J - b`` at the owned nodes ``(n_owned, 2)`` from the ghosted ``U`` (n, 2)."""
-        S, nbr = self.matrix_values, self._neighbours
-        F = -self.load_factor * self._load
-        for o in range(len(OFFSETS)):
-            here = nbr[:, o] >= 0
-            F[here] += np.einsum("nbc,nc->nb", S[here, :, o, :], U[nbr[here, o]])
+        """``F = A J - b`` at the owned nodes ``(n_owned, 2)`` from the ghosted ``U`` (n, 2):
+        one gather of the nine neighbours (off the grid: a zero row) and one contraction."""
+        S = self.matrix_values
+        padded = np.concatenate([U, np.zeros((1, NCOMP))])
+        around = padded[self._neighbours]                  # (n, 9, 2); -1 is the zero row
+        F = np.einsum("nboc,noc->nb", S, around, optimize=True)
+        F -= self.load_factor * self._load
         return F
-
-    @property
-    def matrix_values(self) -> np.ndarray:
-        values = getattr(self, "_values", None)
-        if values is None:
-            values = self._values = self.values()
-        return values
 
     def _pattern(self):
         """The one block ``(rows, cols)`` of the matrix: every owned dof, its 18 columns

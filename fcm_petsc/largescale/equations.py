@@ -7,7 +7,7 @@ preconditioner is PETSc's geometric multigrid on the DMDA hierarchy (``-pc_type 
 operators R A P) where the grid halves at least twice, else PETSc's algebraic multigrid
 (``-pc_type gamg``, the rigid motions of J its near null space).  Measured on a periodic
 64 × 32 slab at spacings 1 to 0.125 (4 k to 263 k unknowns), to a relative 1e-10: the
-geometric multigrid 11 iterations at every spacing about the isotropic state and 26 about
+geometric multigrid 9 to 10 iterations at every spacing about the isotropic state and 26 about
 family B at q = 0.5; the algebraic one 33 to 38 about the isotropic state, and about B(0.5)
 no convergence in 500 iterations at spacings 1 and 0.5 (the advective zeroth-order term).  The densities the solution
 implies are reconstructed from J and ∇J (:func:`~.expansion.reconstruct`), for the checks and
@@ -27,8 +27,12 @@ from .problem import LargeScaleProblem
 #: PETSc defaults of a large-scale solve (the scene's [solver] table and the command line win);
 #: ``pc_type`` is chosen by :meth:`LargeScaleEquations.solver_defaults`.
 DEFAULTS = {"snes_type": "ksponly", "ksp_type": "fgmres", "ksp_rtol": "1e-10",
-            "ksp_atol": "1e-14", "ksp_max_it": "500", "ksp_gmres_restart": "100",
-            "pc_mg_galerkin": "both"}
+            "ksp_atol": "1e-14", "ksp_max_it": "500", "ksp_gmres_restart": "30",
+            "pc_mg_galerkin": "both", "mat_product_clear": "true",
+            # three SOR sweeps a level: the iterations of PETSc's Chebyshev smoother (10 and 26
+            # on the isotropic and B(0.5) slabs) at half its set-up (no eigenvalue estimates)
+            "mg_levels_ksp_type": "richardson", "mg_levels_pc_type": "sor",
+            "mg_levels_ksp_max_it": "3"}
 #: The geometric multigrid needs at least this many levels to be the default.
 MIN_MG_LEVELS = 3
 

@@ -16,16 +16,10 @@ import numpy as np
 from petsc4py import PETSc
 
 from ..chains.lattice import Block
+from .geometry import grid_shape
 
 #: Components of the unknown at a node: J_x, J_z.
 NCOMP = 2
-
-
-def grid_shape(width: float, depth: float, spacing: float, periodic: bool) -> tuple[int, int]:
-    """``(nz, nx)`` of the Cartesian grid covering the domain."""
-    nx = int(round(width / spacing)) + (0 if periodic else 1)
-    nz = int(round(depth / spacing)) + 1
-    return nz, nx
 
 
 @dataclass(frozen=True)

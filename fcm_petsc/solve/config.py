@@ -91,7 +91,7 @@ class SolverConfig:
     ``options_prefix`` is the prefix of the solve's SNES, KSP and PC options, and
     ``grid_sequencing`` is true for a solve that only gives a finer lattice its start (its
     load continuation gives up at ``grid_sequence_min_step``; it may keep its multigrid
-    hierarchy for the finer lattice).  ``given`` holds the options a user set (command line
+    hierarchy for the finer lattice); a ``private`` solve reads only options under its prefix.  ``given`` holds the options a user set (command line
     or scene), as text, for the output's record of the options in force.
     """
     mg_max_levels: int = _option(20, "most multigrid levels (1: no coarsening)", minimum=1)
@@ -160,6 +160,9 @@ class SolverConfig:
 
     options_prefix: str = ""
     grid_sequencing: bool = False
+    #: the solve's options are its own: the defaults and its scene's go under its prefix,
+    #: the command line's unprefixed ones do not reach it (a prediction made for a user's run)
+    private: bool = False
     given: Mapping[str, str] = field(default_factory=dict, compare=False)
 
     @classmethod

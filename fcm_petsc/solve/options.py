@@ -90,13 +90,14 @@ COARSE_SNES_RTOL = 1e-2
 
 @contextmanager
 def solver_options(scene_options: dict[str, str], linear: bool,
-                   parallel: bool = False,
-                   defaults: dict[str, str] | None = None) -> Iterator[set[str]]:
+                   parallel: bool = False, defaults: dict[str, str] | None = None,
+                   prefix: str = "") -> Iterator[set[str]]:
     """Insert the scene's options, then the defaults, where not already set; remove them after.
 
     ``defaults``: those of the equations solved (default: the chain equations', the tables
     here, for a ``linear`` problem or not and, on more than one rank (``parallel``),
-    :data:`PARALLEL_DEFAULTS`).
+    :data:`PARALLEL_DEFAULTS`).  ``prefix``: the options prefix of a solve that must not read
+    the command line's unprefixed options (both tables are inserted under it).
 
     Yields the names of the defaults inserted (so that "unused" warnings can leave them out).
     The command line, already in the database, wins over both; nothing leaks into a later
@@ -110,11 +111,12 @@ def solver_options(scene_options: dict[str, str], linear: bool,
                         **(PARALLEL_DEFAULTS if parallel else {}))
     for source in (scene_options, defaults):
         for name, value in source.items():
+            name = prefix + name
             if name not in FCM_OPTIONS and not db.hasName(name):
                 db.setValue(name, value)
                 inserted[name] = value
     try:
-        yield {name for name in inserted if name not in scene_options}
+        yield {name for name in inserted if name[len(prefix):] not in scene_options}
     finally:
         for name in inserted:
             db.delValue(name)

@@ -76,7 +76,8 @@ def solve_equations(equations: Equations, scene_options: dict[str, str], config:
     """
     started = time.perf_counter()
     with solver_options(scene_options, equations.linear, equations.space.parallel,
-                        equations.solver_defaults(equations.space.parallel)) as defaults:
+                        equations.solver_defaults(equations.space.parallel),
+                        config.options_prefix if config.private else "") as defaults:
         coarser: list[SolveStats] = []
         path = _continued(path, config, log)
         if path is None and initial is None and not equations.linear:

@@ -1,10 +1,11 @@
-"""``fcm-post FILE... [--depths D...] [--distances D...] [--out DIR]``: analyse solver output files.
+"""``fcm-post FILE... [--depths D...] [--distances D...] [--constitutive] [--out DIR]``: analyse solver output files.
 
 For every file with loads: responses on horizontal planes at the depths (width against depth with
 Flamant's beside it) and, for a single tilted load, on planes normal to the force at the distances;
 the force balance of every row.  Across files: superposition (a joint run, its single-load runs and
 optionally a run without loads), the base of layers of increasing depth, and the change between a
-domain and one twice as deep and wide.  Writes PNG figures and summary.json into DIR and prints a
+domain and one twice as deep and wide; with ``--constitutive`` the large-scale relation fitted in
+windows (``postprocess.constitutive``).  Writes PNG figures and summary.json into DIR and prints a
 short table.  Bad input: one line on stderr, exit status 2.
 """
 from __future__ import annotations
@@ -21,6 +22,7 @@ import numpy as np
 
 from fcm_petsc.files.layout import plain
 
+from . import constitutive
 from .comparisons import WidthSeries, domain_size_change, layer_bases, superposition, width_series
 from .figures import response_figure, superposition_figure
 from .force_balance import ForceBalance, force_balance
@@ -48,6 +50,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--distances", nargs="+", type=float, metavar="D",
                         help="distances of the planes normal to a tilted load, λ (default: 6 whose "
                              "centres lie at 0.1 to 0.75 of the depth)")
+    parser.add_argument("--constitutive", action="store_true",
+                        help="also fit the large-scale relation σ = K J + L ∇J in windows "
+                             "(postprocess.constitutive): table, JSON section, map figure")
     parser.add_argument("--out", type=Path, default=Path("fcm-post-out"), metavar="DIR",
                         help="directory for the figures and summary.json (default: %(default)s)")
     try:
@@ -58,6 +63,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         outs = [read_output(path) for path in args.files]
         args.out.mkdir(parents=True, exist_ok=True)
         summary = _analyse(outs, _labels(args.files), args.depths, args.distances, args.out)
+        if args.constitutive:
+            summary["constitutive"] = constitutive.post(outs, _labels(args.files), args.out,
+                                                        summary["figures"])
         (args.out / SUMMARY).write_text(json.dumps(plain(summary, strict_json=True), indent=1) + "\n")
     except (OutputFileError, OSError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)

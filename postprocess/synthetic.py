@@ -23,18 +23,36 @@ from .output_file import Load
 StressField = Callable[[np.ndarray, np.ndarray], dict[str, np.ndarray]]
 
 
+#: ``perturbation(x, z) -> p`` (..., 6): densities minus background at the nodes.
+DensityField = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
 def write_response(path: str | Path, *, width: float, depth: float, spacing: float,
                    loads: Sequence[Load] = (), response: StressField | None = None,
                    background: Sequence[float] = (1.0,) * NDIR, lateral: str = "open") -> Path:
     """Write a complete output file: densities ``background + p`` on the domain's lattice, with
     ``p`` chosen so that its stress is ``response(x, z)`` (zero when omitted)."""
-    scene = _scene(width, depth, spacing, loads, background, lateral)
+    def perturbation(x: np.ndarray, z: np.ndarray) -> np.ndarray:
+        if response is None:
+            return np.zeros(x.shape + (NDIR,))
+        field = response(x, z)
+        return _densities_from_stress(field["xx"], field["xz"], field["zz"])
+    return write_densities(path, width=width, depth=depth, spacing=spacing, loads=loads,
+                           perturbation=perturbation, background=background, lateral=lateral)
+
+
+def write_densities(path: str | Path, *, width: float, depth: float, spacing: float,
+                    perturbation: DensityField, loads: Sequence[Load] = (),
+                    background: Sequence[float] = (1.0,) * NDIR, lateral: str = "open",
+                    linearize: bool = True) -> Path:
+    """Write a complete output file with densities ``background + perturbation(x, z)`` on the
+    domain's lattice (for instance an exact continuum solution, or a large-scale field's
+    ``largescale.expansion.reconstruct``); ``linearize`` is what the stored scene says."""
+    scene = _scene(width, depth, spacing, loads, background, lateral, linearize)
     nz, nx = scene.domain.shape
     x, z = node_coordinates(nz, nx, spacing)
     P = np.broadcast_to(np.asarray(background, dtype=float), (nz, nx, NDIR)).copy()
-    if response is not None:
-        field = response(x, z)
-        P += _densities_from_stress(field["xx"], field["xz"], field["zz"])
+    P += perturbation(x, z)
     root = layout.RootAttributes(
         scene=scene.to_toml(), background=np.asarray(background, dtype=float), spacing=spacing,
         nx=nx, nz=nz, width=width, depth=depth, lateral=lateral, surface=scene.domain.surface,
@@ -62,11 +80,12 @@ def write_response(path: str | Path, *, width: float, depth: float, spacing: flo
 
 
 def _scene(width: float, depth: float, spacing: float, loads: Sequence[Load],
-           background: Sequence[float], lateral: str) -> Scene:
-    """The scene a linearised run of this domain, background and loads would have solved."""
+           background: Sequence[float], lateral: str, linearize: bool = True) -> Scene:
+    """The scene a (by default linearised) run of this domain, background and loads would have
+    solved."""
     return scene_from_dict({
         "domain": {"width": width, "depth": depth, "spacing": spacing, "lateral": lateral},
-        "model": {"effects": list(EFFECTS), "linearize": True,
+        "model": {"effects": list(EFFECTS), "linearize": linearize,
                   "background": [float(p) for p in background]},
         "loads": [dataclasses.asdict(load) for load in loads]}, "synthetic")
 

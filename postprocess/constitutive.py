@@ -301,6 +301,9 @@ class IsotropicFit:
     lame_mu: float
     residual: float
     extra: float = float("nan")
+    #: least-squares standard error of ν (as if the misfit were noise: an indicator of how well
+    #: the window's gradients separate λ_L from μ_L, e.g. large where ∇·J ≈ 0)
+    nu_error: float = float("nan")
 
     @property
     def A(self) -> float:
@@ -385,9 +388,15 @@ def fit_isotropic(gradJ: np.ndarray, sigma: np.ndarray,
     y = sigma.reshape(-1)
     coef, *_ = np.linalg.lstsq(X, y, rcond=None)
     fit = (X @ coef).reshape(sigma.shape)
-    return IsotropicFit(lame_lambda=float(coef[0]), lame_mu=float(coef[1]),
-                        residual=relative_residual(sigma, fit),
-                        extra=float(coef[2]) if extra is not None else float("nan"))
+    lam, mu = float(coef[0]), float(coef[1])
+    dof = max(y.size - X.shape[1], 1)
+    cov = float(np.sum((y - X @ coef) ** 2)) / dof * np.linalg.pinv(X.T @ X)
+    grad = np.zeros(X.shape[1])
+    grad[:2] = [mu, -lam]
+    grad /= 2.0 * (lam + mu) ** 2                       # ν = λ/(2(λ + μ))
+    return IsotropicFit(lame_lambda=lam, lame_mu=mu, residual=relative_residual(sigma, fit),
+                        extra=float(coef[2]) if extra is not None else float("nan"),
+                        nu_error=float(np.sqrt(max(grad @ cov @ grad, 0.0))))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -579,7 +588,8 @@ def check(out: OutputFile, *, label: str | None = None, windows: str = "squares"
                 nu_U_seen=seen.nu, A_U_seen=seen.A,
                 lin=tensor_norm(S - grad_bg) / norm, zeroth=tensor_norm(S - Z) / norm,
                 first=tensor_norm(S - Z - GU) / norm, first_bg=tensor_norm(S - Z - grad_bg) / norm,
-                fit=dict(nu=fit.nu, A=fit.A, B=fit.B, residual=tensor_norm(S - Z - isotropic_stress(
+                fit=dict(nu=fit.nu, nu_error=fit.nu_error, A=fit.A, B=fit.B,
+                         residual=tensor_norm(S - Z - isotropic_stress(
                     G, fit.lame_lambda, fit.lame_mu)) / norm),
                 fit_c=dict(c=fit_c.extra, nu=fit_c.nu, A=fit_c.A, residual=fit_c.residual))
         results.append(res)
@@ -640,7 +650,8 @@ def summary(c: Check) -> dict[str, Any]:
         row: dict[str, Any] = {
             "label": w.window.label, "x": w.window.x, "z": w.window.z, "nodes": w.window.nodes,
             "distance": w.window.distance, "distance_range": list(w.window.distance_range),
-            "A": w.iso.A, "B": w.iso.B, "nu": w.iso.nu, "iso_residual": w.iso.residual,
+            "A": w.iso.A, "B": w.iso.B, "nu": w.iso.nu, "nu_error": w.iso.nu_error,
+            "iso_residual": w.iso.residual,
             "theory_residual": w.theory_residual, "J": w.J_mean.tolist()}
         if w.general is not None:
             row.update(K=w.general.K.tolist(), L=w.general.L.tolist(),
@@ -739,7 +750,7 @@ def constitutive_figure(c: Check, out: OutputFile, path: Path) -> Path:
                  ("residual, σ⁰(U(J)) + L(U(J))∇J (no fit)", [w.local["first"] for w in c.windows], "log"),
                  ("residual, linear relation σ̄ + L(P̄)∇J", [w.local["lin"] for w in c.windows], "log")]]
     ncol = len(rows[0])
-    fig = Figure(figsize=(4.2 * ncol, 6.4), dpi=80)
+    fig = Figure(figsize=(max(4.2 * ncol, 10.0), 6.4), dpi=80)
     FigureCanvasAgg(fig)
     every = [p for row in rows for p in row]
     nus = [v for _, vals, k in every if k == "nu" for v in vals if np.isfinite(v)]
@@ -754,7 +765,7 @@ def constitutive_figure(c: Check, out: OutputFile, path: Path) -> Path:
             kw.update(vmin=min(nus), vmax=max(nus))
         im = ax.imshow(_window_map(c, values, out.x), extent=extent, aspect="auto",
                        interpolation="nearest", cmap="viridis", **kw)
-        fig.colorbar(im, ax=ax)
+        fig.colorbar(im, ax=ax, format="%.5f" if kind == "nu" else None)
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("x  [λ]", fontsize=8)
         ax.set_ylabel("z  [λ]", fontsize=8)
@@ -762,8 +773,8 @@ def constitutive_figure(c: Check, out: OutputFile, path: Path) -> Path:
             ax.plot([x0], [0.0], "rv", ms=6, clip_on=False)
     kind = "linearised" if c.linearized else "nonlinear"
     loads = ", ".join(f"F = {ld.force:g}" for ld in out.loads)
-    fig.suptitle(f"{c.label} ({kind}, {loads}): the large-scale relation in windows of "
-                 f"{c.kind}; derived ν = {c.derived['nu']:.4g} for the background", fontsize=10)
+    fig.suptitle(f"{c.label} ({kind}, {loads}): σ = K J + L∇J fitted in {c.kind}; "
+                 f"ν of the background {c.derived['nu']:.4g}", fontsize=10)
     fig.tight_layout()
     fig.savefig(path)
     return path

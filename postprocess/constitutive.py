@@ -447,30 +447,31 @@ def uniform_stress(J: np.ndarray, merge_weight: float = 1.0) -> np.ndarray:
 
 
 def uniform_state_with_stress(sigma: np.ndarray, J0: np.ndarray, sigma_bg: np.ndarray,
-                              merge_weight: float = 1.0, steps: int = 40) -> tuple[np.ndarray, float]:
+                              merge_weight: float = 1.0, steps: int = 20) -> tuple[np.ndarray, float]:
     """The current J_σ of the uniform state whose stress is nearest to ``sigma`` (2, 2, a
     perturbation about ``sigma_bg``): Gauss–Newton on the 3 components for the 2 unknowns from
-    ``J0``.  Returns (J_σ, ‖σ⁰(U(J_σ)) − σ̄ − sigma‖ / ‖sigma‖): the family has two parameters,
-    so a general stress is carried only in the least-squares sense."""
-    idx = ([0, 0, 1], [0, 1, 1])
+    ``J0`` (central differences, all five states in one whole-array solve).  Returns
+    (J_σ, ‖σ⁰(U(J_σ)) − σ̄ − sigma‖ / ‖sigma‖): the family has two parameters, so a general stress
+    is carried only in the least-squares sense."""
+    idx = (np.array([0, 0, 1]), np.array([0, 1, 1]))
     w = np.sqrt(_NORM_WEIGHT)
-
-    def resid(J: np.ndarray) -> np.ndarray:
-        return w * (uniform_stress(J, merge_weight) - sigma_bg - sigma)[idx]
-
+    target = w * sigma[idx]
     J = np.array(J0, dtype=float)
     if np.linalg.norm(J) < 1e-8:
         J = np.array([0.0, 1e-3])
     for _ in range(steps):
-        r = resid(J)
         eps = 1e-6 * max(1.0, float(np.linalg.norm(J)))
-        jac = np.stack([(resid(J + eps * e) - resid(J - eps * e)) / (2 * eps) for e in np.eye(2)],
-                       axis=1)
+        probes = J + np.concatenate([np.zeros((1, 2)), eps * np.eye(2), -eps * np.eye(2)])
+        S = uniform_stress(probes, merge_weight) - sigma_bg
+        vals = w * S[:, idx[0], idx[1]]
+        r = vals[0] - target
+        jac = ((vals[1:3] - vals[3:5]) / (2 * eps)).T
         step = np.linalg.lstsq(jac, -r, rcond=None)[0]
         J = J + step
-        if np.linalg.norm(step) < 1e-12 * max(1.0, float(np.linalg.norm(J))):
+        if np.linalg.norm(step) < 1e-9 * max(1.0, float(np.linalg.norm(J))):
             break
-    return J, float(np.linalg.norm(resid(J)) / np.linalg.norm(w * sigma[idx]))
+    r = w * (uniform_stress(J, merge_weight) - sigma_bg)[idx] - target
+    return J, float(np.linalg.norm(r) / np.linalg.norm(target))
 
 
 # ---------------------------------------------------------------------------------------------

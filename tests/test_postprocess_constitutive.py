@@ -310,3 +310,19 @@ def test_fcm_post_constitutive_writes_table_json_and_figure(tmp_path, capsys):
     rows = section["bins"]["windows"]
     assert rows and all(abs(r["A"] + 0.125) < 1e-9 for r in rows)
     assert "post_constitutive.png" in summary["figures"]
+
+
+def test_jobs_constitutive_check_quick(tmp_path):
+    """jobs/constitutive_check --quick end to end (three small solves and an exact slab): the
+    tables and figures are written, and the exit status is 0."""
+    env = dict(os.environ, PYTHONPATH=str(ROOT), OMP_NUM_THREADS="1")
+    proc = subprocess.run([sys.executable, str(ROOT / "jobs" / "constitutive_check"), "--quick",
+                           "--out", str(tmp_path / "cc")], capture_output=True, text=True,
+                          env=env, cwd=ROOT, timeout=120)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    text = (tmp_path / "cc" / "constitutive_check.md").read_text()
+    for heading in ("## Isotropic state, linearised", "## Family B(q = 0.5)",
+                    "## Nonlinear, isotropic background, 32 × 16", "## Runs"):
+        assert heading in text
+    assert (tmp_path / "cc" / "constitutive_nl_box32_F1_h0.5.png").exists()
+    json.loads((tmp_path / "cc" / "constitutive_check.json").read_text())

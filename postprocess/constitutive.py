@@ -44,7 +44,6 @@ from fcm_petsc.physics.model import DIRECTIONS
 
 from .output_file import OutputFile
 
-S3 = math.sqrt(3.0)
 #: (dj, di(j even), di(j odd)) of the neighbour r + h n_k, k = 0..5.
 _NEIGHBOURS = ((0, 1, 1), (-1, 0, 1), (-1, -1, 0), (0, -1, -1), (1, -1, 0), (1, 0, 1))
 #: stress components (a, b) fitted: xx, xz, zz; the tensor norm counts xz twice.

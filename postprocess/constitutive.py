@@ -617,20 +617,23 @@ def power_law(r: Sequence[float], y: Sequence[float]) -> tuple[float, float]:
 
 def residual_laws(c: Check, r_min: float = 6.0) -> dict[str, Any]:
     """Power laws of the residuals against the windows' mean distance, over windows with
-    distance ≥ ``r_min`` (well clear of the load's fast modes)."""
+    distance ≥ ``r_min`` (well clear of the load's fast modes): for a linearised file those of
+    the derived relation and of the fits, for a nonlinear one those of σ⁰(U(J)) + L(U(J))∇J and
+    of the local paper-form fit."""
     rows = [w for w in c.windows if w.window.distance >= r_min]
     if len(rows) < 3:
         return {}
     r = [w.window.distance for w in rows]
     laws: dict[str, Any] = {"r_min": r_min, "windows": len(rows)}
-    series = {"theory": [w.theory_residual for w in rows]}
-    if np.linalg.norm(c.derived["K"]) < 1e-12:
-        series["iso_fit"] = [w.iso.residual for w in rows]
-    if all(w.general is not None for w in rows):
-        series["general_fit"] = [w.general.residual for w in rows]
-    if not c.linearized:
-        series["first"] = [w.local["first"] for w in rows]
-        series["zeroth"] = [w.local["zeroth"] for w in rows]
+    if c.linearized:
+        series = {"theory": [w.theory_residual for w in rows]}
+        if np.linalg.norm(c.derived["K"]) < 1e-12:
+            series["iso_fit"] = [w.iso.residual for w in rows]
+        if all(w.general is not None for w in rows):
+            series["general_fit"] = [w.general.residual for w in rows]
+    else:  # the linear relation's residuals do not fall on a nonlinear solution
+        series = {"first": [w.local["first"] for w in rows],
+                  "local_fit": [w.local["fit"]["residual"] for w in rows]}
     for name, y in series.items():
         if all(v > 0 and np.isfinite(v) for v in y):
             laws[name] = dict(zip(("power", "coefficient"), power_law(r, y)))

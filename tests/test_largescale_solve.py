@@ -84,7 +84,7 @@ def test_the_discrete_force_balance_is_exact():
     assert np.max(np.abs(F)) < 1e-12          # the direct solve's residual
     # the rows of the equations sum to: the load's traction minus what the boundaries carry
     applied = np.array([np.cos(np.radians(70.0)), np.sin(np.radians(70.0))])
-    assert np.allclose(d._load.sum(axis=0), applied, atol=1e-14)
+    assert np.allclose(d.load.sum(axis=0), applied, atol=1e-14)
 
 
 def test_a_walled_box_is_half_its_mirror_extension():
@@ -138,14 +138,15 @@ def test_fcm_run_solves_it_with_a_bounded_geometric_multigrid(tmp_path, h):
 
 
 @pytest.mark.parametrize("change, fix", [
-    ("linearize = true", "needs linearize = true"),
+    ("nonlinear periodic", "need open sides or walls"),
     ('background = "isotropic"', "q < 1"),
 ])
 def test_scenes_it_cannot_serve_are_refused(tmp_path, change, fix):
     scene = _scene(tmp_path)
     text = scene.read_text()
-    if change == "linearize = true":
-        text = text.replace("linearize = true", "linearize = false")
+    if change == "nonlinear periodic":
+        text = text.replace("linearize = true", "linearize = false").replace(
+            'lateral = "open"', 'lateral = "periodic"')
     else:
         text = text.replace("linearize = true", 'linearize = true\nbackground = {family = "B", '
                             'q = 2.0}')
@@ -187,3 +188,71 @@ def test_a_linearised_chain_run_is_told_where_and_when_its_first_density_vanishe
         low = float(f["solver"].attrs["min_density"])
     measured = 1.0 / (1.0 - low)
     assert predicted == pytest.approx(measured, rel=0.05)
+
+
+def test_the_nonlinear_jacobian_matches_finite_differences():
+    """The nonlinear equations' Jacobian (the uniform family's tangent K(U), L(U) and ∂L/∂J by
+    central differences) against central differences of the residual, at a random current of
+    size 0.5 on a small open box and a walled one (all boundary terms; the walls' normal
+    currents zero, as every iterate of a solve keeps them: their columns are eliminated)."""
+    from fcm_petsc.largescale.equations import LargeScaleEquations
+    from fcm_petsc.largescale.problem import LargeScaleProblem
+    from fcm_petsc.scene import parse_scene
+    for lateral, bottom in (("open", "open"), ("wall", "wall")):
+        scene = parse_scene(f'[domain]\nwidth = 6.0\ndepth = 3.0\nspacing = 0.5\nlateral = '
+                            f'"{lateral}"\nbottom = "{bottom}"\n[model]\nequations = '
+                            '"large-scale"\n[[loads]]\nx = 3.0\nforce = 1.0\nangle = 80.0\n'
+                            'width = 1.0\n')
+        g = CartesianGrid.for_domain(scene.domain, PETSc.COMM_WORLD)
+        eq = LargeScaleEquations(g, LargeScaleProblem.from_scene(scene))
+        X, local = g.da.createGlobalVec(), g.da.createLocalVec()
+        rng = np.random.default_rng(5)
+        J = 0.5 * rng.standard_normal(g.block.shape + (2,))
+        if lateral == "wall":
+            J[:, [0, -1], 0] = J[-1, :, 1] = 0.0
+        g.owned_array(X, readonly=False)[...] = J
+        A = eq.create_matrix()
+        eq.assemble_jacobian(g.to_local(X, local).copy(), A)
+        dX = X.duplicate()
+        D = rng.standard_normal(g.block.shape + (2,))
+        if lateral == "wall":
+            D[:, [0, -1], 0] = D[-1, :, 1] = 0.0
+        g.owned_array(dX, readonly=False)[...] = D
+
+        def F(s):
+            Y = X.copy()
+            Y.axpy(s, dX)
+            return eq.residual(g.to_local(Y, local).copy()).ravel()
+
+        eps = 1e-5
+        fd = (F(eps) - F(-eps)) / (2 * eps)
+        Jd = A.createVecLeft()
+        A.mult(dX, Jd)
+        # central differences of a smooth residual: O(eps²) ~ 1e-10 against entries ~ 1
+        assert np.max(np.abs(Jd.getArray() - fd)) < 1e-7 * max(1.0, np.max(np.abs(fd)))
+
+
+def test_the_nonlinear_equations_follow_the_chains_away_from_the_load(tmp_path):
+    """Nonlinear, isotropic background, force 1 on 48 x 24 (open): Newton converges
+    quadratically with an exact solve (at most 8 steps), and the response on the plane z = 8
+    within 8 of the load is the chains' (spacing 0.5 both) within 4 % of its maximum.
+    Measured 2.7 % here and 2.3 % with both at spacing 0.25, where the linear relation with
+    the background's moduli is 25 % off: the local uniform state's own stress is not a
+    gradient term (docs/constitutive-check.md)."""
+    from postprocess import horizontal_response
+    files = {}
+    for eq in ("chains", "large-scale"):
+        path = tmp_path / f"{eq}.toml"
+        path.write_text(f'[domain]\nwidth = 48.0\ndepth = 24.0\nspacing = 0.5\n[model]\n'
+                        f'equations = "{eq}"\n[[loads]]\nx = 24.0\nforce = 1.0\nangle = 90.0\n'
+                        'width = 1.0\n')
+        files[eq] = tmp_path / f"{eq}.h5"
+        extra = ["-pc_type", "lu"] if eq == "large-scale" else []
+        r = fcm_run([path, "-o", files[eq], *extra])
+        assert r.returncode == 0, r.stderr
+    with h5py.File(files["large-scale"]) as f:
+        assert int(f["solver"].attrs["newton_iterations"]) <= 8
+    a, b = (horizontal_response(read_output(files[eq]), 8.0) for eq in ("chains", "large-scale"))
+    xs = np.linspace(16.0, 32.0, 161)
+    ca, cb = np.interp(xs, a.coord, a.response), np.interp(xs, b.coord, b.response)
+    assert np.max(np.abs(ca - cb)) < 0.04 * np.max(np.abs(ca))

@@ -30,12 +30,9 @@ from petsc4py import PETSc
 
 from ..physics.loads import load_profile
 from ..solve.matrices import matrix_on_arrays, value_writer
+from .cells import CORNERS, OFFSETS, Quadrature
 from .grid import NCOMP, CartesianGrid
 
-#: The four nodes of a cell, (di, dj) from its lower-left node, in the element matrices' order.
-CORNERS = ((0, 0), (1, 0), (0, 1), (1, 1))
-#: The nine neighbour offsets (di, dj) of a node, in the order of a row's columns.
-OFFSETS = tuple((di, dj) for dj in (-1, 0, 1) for di in (-1, 0, 1))
 #: Columns of a row: the nine neighbours' two components.
 WIDTH = len(OFFSETS) * NCOMP
 
@@ -52,21 +49,10 @@ class Boundaries:
 
 def element_matrix(K: np.ndarray, L: np.ndarray, h: float) -> np.ndarray:
     """``E[l, b, m, c]``: the coefficient of ``J_c`` at corner ``m`` in ``∫_cell σ_ab ∂_a φ_l``
-    (the cell of side ``h``, :data:`CORNERS` order), for constant ``K``, ``L``."""
-    g = 0.5 - 0.5 / math.sqrt(3.0)
-    points = np.array([g, 1.0 - g])                 # Gauss points on [0, 1], weights ½ each
-    xi, zeta = (a.ravel() for a in np.meshgrid(points, points, indexing="ij"))
-    corner = np.array(CORNERS, dtype=float)          # (4, 2): ξ, ζ of each corner
-    # φ_l = (ξ or 1-ξ)(ζ or 1-ζ) and its gradient in (x, z) at each of the 4 points
-    fx = np.where(corner[:, 0, None] == 1, xi, 1 - xi)       # (4 corners, 4 points)
-    fz = np.where(corner[:, 1, None] == 1, zeta, 1 - zeta)
-    dfx = np.where(corner[:, 0, None] == 1, 1.0, -1.0) / h
-    dfz = np.where(corner[:, 1, None] == 1, 1.0, -1.0) / h
-    phi = fx * fz
-    grad = np.stack([dfx * fz, fx * dfz])                    # (2, 4 corners, 4 points)
-    weight = 0.25 * h * h
-    G1 = weight * np.einsum("alq,mq->alm", grad, phi)        # ∫ ∂_a φ_l φ_m
-    G2 = weight * np.einsum("alq,cmq->aclm", grad, grad)     # ∫ ∂_a φ_l ∂_c φ_m
+    (the cell of side ``h``, :data:`~.cells.CORNERS` order), for constant ``K``, ``L``."""
+    q = Quadrature(h)
+    G1 = q.weight * np.einsum("alq,mq->alm", q.grad, q.phi)        # ∫ ∂_a φ_l φ_m
+    G2 = q.weight * np.einsum("alq,cmq->aclm", q.grad, q.grad)     # ∫ ∂_a φ_l ∂_c φ_m
     return (np.einsum("abc,alm->lbmc", K, G1) + np.einsum("abed,aelm->lbmd", L, G2))
 
 
@@ -92,24 +78,28 @@ class LargeScaleDiscretisation:
                 cell &= (i - ai >= 0) & (i - ai <= g.nx - 2)
             for m, (bi, bj) in enumerate(CORNERS):
                 S[cell, :, OFFSETS.index((bi - ai, bj - aj)), :] -= E[l, :, m, :]
-        self._edges(S, j, i)
+        self.add_edges(S)
         self.load_factor = 1.0
         #: the right-hand side at the owned nodes, (n_owned, 2)
-        self._load = np.zeros((g.owned.size, NCOMP))
+        self.load = np.zeros((g.owned.size, NCOMP))
         top = j == 0
         w = np.where(g.periodic | ((i[top] > 0) & (i[top] < g.nx - 1)), 1.0, 0.5)
-        self._load[top] = (w * h)[:, None] * traction[i[top]]
+        self.load[top] = (w * h)[:, None] * traction[i[top]]
         self._dirichlet = self._wall_rows()
-        self._load[self._dirichlet] = 0.0
+        self.load[self._dirichlet] = 0.0
         #: the diagonal of a wall row (the scale of the cells' own diagonal)
         self._wall_diagonal = float(np.max(np.abs(E[0, :, 0, :])))
         self._neighbours = self._neighbour_indices()
         #: the matrix rows (n_owned, 2, 9, 2): the stencil with the walls' rows and columns
-        self.matrix_values = self._eliminate_walls(S)
+        self.matrix_values = self.eliminate_walls(S)
+        #: the Robin terms alone, for the nonlinear equations' residual
+        self._edges_only = np.zeros_like(S)
+        self.add_edges(self._edges_only)
 
-    def _edges(self, S: np.ndarray, j: np.ndarray, i: np.ndarray) -> None:
-        """The Robin terms of the open bottom and open sides (module docstring)."""
+    def add_edges(self, S: np.ndarray) -> None:
+        """Add the Robin terms of the open bottom and open sides (module docstring) to ``S``."""
         g, b = self.grid, self.boundaries
+        j, i = g.rows, g.cols
         edges = []
         if b.bottom is not None:       # +∫ (Z J)·v along z = depth, neighbours along x
             edges.append((j == g.nz - 1, b.bottom, (1, 0), i, g.nx, g.periodic))
@@ -148,7 +138,7 @@ class LargeScaleDiscretisation:
         return out
 
     # -- residual and Jacobian -----------------------------------------------------------
-    def _eliminate_walls(self, S: np.ndarray) -> np.ndarray:
+    def eliminate_walls(self, S: np.ndarray) -> np.ndarray:
         """The stencil ``S`` (modified in place) with the walls' unknowns ``J_n = 0``
         eliminated: their columns removed, their rows a unit diagonal (A stays symmetric where
         it is)."""
@@ -178,13 +168,24 @@ class LargeScaleDiscretisation:
         return mask
 
     def residual(self, U: np.ndarray) -> np.ndarray:
-        """``F = A J - b`` at the owned nodes ``(n_owned, 2)`` from the ghosted ``U`` (n, 2):
-        one gather of the nine neighbours (off the grid: a zero row) and one contraction."""
-        S = self.matrix_values
+        """``F = A J - b`` at the owned nodes ``(n_owned, 2)`` from the ghosted ``U`` (n, 2)."""
+        return self._apply(self.matrix_values, U) - self.load_factor * self.load
+
+    def _apply(self, S: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """Rows ``S`` applied to the ghosted ``U``: one gather of the nine neighbours (off the
+        grid: a zero row) and one contraction."""
         padded = np.concatenate([U, np.zeros((1, NCOMP))])
         around = padded[self._neighbours]                  # (n, 9, 2); -1 is the zero row
-        F = np.einsum("nboc,noc->nb", S, around, optimize=True)
-        F -= self.load_factor * self._load
+        return np.einsum("nboc,noc->nb", S, around, optimize=True)
+
+    def boundary_residual(self, U: np.ndarray) -> np.ndarray:
+        """The Robin terms of the open bottom and sides at the ghosted ``U`` (n_owned, 2)."""
+        return self._apply(self._edges_only, U)
+
+    def wall_rows(self, F: np.ndarray, U: np.ndarray) -> np.ndarray:
+        """``F`` with the walls' rows ``J_n = 0`` (scaled as in the matrix) put in."""
+        rows, comps = np.nonzero(self._dirichlet)
+        F[rows, comps] = self._wall_diagonal * U[self.grid.owned[rows], comps]
         return F
 
     def _pattern(self):

@@ -19,35 +19,54 @@ import numpy as np
 from petsc4py import PETSc
 
 from ..solve.config import SolverConfig
+from ..chains.diagnostics import first_zero, negative_density, path_end
 from .assembly import LargeScaleDiscretisation, surface_traction
-from .fields import densities_and_current
+from .expansion import reconstruct
+from .fields import current_and_gradient
 from .grid import CartesianGrid
+from .nonlinear import NonlinearLargeScaleDiscretisation
 from .problem import LargeScaleProblem
 
 #: PETSc defaults of a large-scale solve (the scene's [solver] table and the command line win);
 #: ``pc_type`` is chosen by :meth:`LargeScaleEquations.solver_defaults`.
 DEFAULTS = {"snes_type": "ksponly", "ksp_type": "fgmres", "ksp_rtol": "1e-10",
             "ksp_atol": "1e-14", "ksp_max_it": "500", "ksp_gmres_restart": "30",
-            "pc_mg_galerkin": "both", "mat_product_clear": "true",
+            "pc_mg_galerkin": "both",
             # three SOR sweeps a level: the iterations of PETSc's Chebyshev smoother (10 and 26
             # on the isotropic and B(0.5) slabs) at half its set-up (no eigenvalue estimates)
             "mg_levels_ksp_type": "richardson", "mg_levels_pc_type": "sor",
             "mg_levels_ksp_max_it": "3"}
+#: ... of the linear equations: one set-up of the multigrid, whose Galerkin products need not
+#: keep what a numeric-only redo would use;
+LINEAR_DEFAULTS = {"mat_product_clear": "true"}
+#: ... and of the nonlinear equations: Newton with a backtracking line search, each linear
+#: solve to a relative 1e-8 (PCMG redoes its products numerically at every Newton step: they
+#: keep their data, ``mat_product_clear`` would make the redo fail).
+NONLINEAR_DEFAULTS = {"snes_type": "newtonls", "snes_linesearch_type": "bt",
+                      "snes_rtol": "1e-10", "snes_atol": "1e-12", "snes_max_it": "50",
+                      "ksp_rtol": "1e-8"}
 #: The geometric multigrid needs at least this many levels to be the default.
 MIN_MG_LEVELS = 3
 
 
 class LargeScaleEquations:
-    """The large-scale equations of ``problem`` on ``grid``."""
+    """The large-scale equations of ``problem`` on ``grid``: linear (the background's moduli)
+    where the problem is linearised, else the local uniform state's (:mod:`.nonlinear`)."""
 
-    linear = True
     absorbing = True
 
     def __init__(self, grid: CartesianGrid, problem: LargeScaleProblem):
         self.grid, self.problem = grid, problem
         e = problem.expansion
-        self.discretisation = LargeScaleDiscretisation(
-            grid, e.K, e.L, problem.boundaries, surface_traction(grid, problem.loads))
+        linear = LargeScaleDiscretisation(grid, e.K, e.L, problem.boundaries,
+                                          surface_traction(grid, problem.loads))
+        self.discretisation = linear if problem.linearized else NonlinearLargeScaleDiscretisation(
+            grid, problem.background, problem.merge_weight, problem.boundaries,
+            surface_traction(grid, problem.loads), linear)
+
+    @property
+    def linear(self) -> bool:
+        return self.problem.linearized
 
     @property
     def space(self) -> CartesianGrid:
@@ -69,7 +88,8 @@ class LargeScaleEquations:
         """:data:`DEFAULTS`, with the geometric multigrid where the grid halves to at least
         :data:`MIN_MG_LEVELS` levels, else the algebraic one."""
         levels = DMDAMultigrid(self.grid).levels
-        return dict(DEFAULTS, pc_type="mg" if levels >= MIN_MG_LEVELS else "gamg")
+        return dict(DEFAULTS, **(LINEAR_DEFAULTS if self.linear else NONLINEAR_DEFAULTS),
+                    pc_type="mg" if levels >= MIN_MG_LEVELS else "gamg")
 
     def configure_snes(self, snes: PETSc.SNES) -> None:
         """Give the SNES the grid's DMDA (coordinates set), for ``-pc_type mg`` to coarsen
@@ -96,18 +116,32 @@ class LargeScaleEquations:
     def fill_inflow(self, X: PETSc.Vec) -> None:
         X.set(0.0)
 
+    def densities_and_current(self, X: PETSc.Vec) -> tuple[np.ndarray, np.ndarray]:
+        """The owned densities ``P`` (ny, nx, 6) the solution implies, and its current
+        ``J − J̄`` (ny, nx, 2)."""
+        j, grad = current_and_gradient(self.grid, X)
+        if self.linear:
+            P = self.problem.background + reconstruct(j, grad, self.problem.expansion)
+        else:
+            P = self.discretisation.densities(j, grad)
+        return P, j
+
     def densities(self, X: PETSc.Vec) -> np.ndarray:
-        """The owned densities ``P`` the solution implies, ``(ny, nx, 6)``."""
-        return densities_and_current(self.grid, X, self.problem)[0]
+        return self.densities_and_current(X)[0]
 
     def unphysical(self, X: PETSc.Vec) -> str:
-        return ""
+        """"" if the densities of ``X`` are finite and non-negative, else what and where."""
+        return negative_density(self.grid, self.densities(X))
 
     def heading(self, before, last, f_before: float, f_last: float) -> str:
-        return ""
+        """Where a stalled loading path is heading (:func:`~fcm_petsc.chains.diagnostics.path_end`)."""
+        return path_end(self.grid, self.densities(before), self.densities(last), f_before,
+                        f_last)
 
     def vanishing(self, states, fractions) -> float:
-        return np.nan
+        """The load fraction where a density of the path vanishes
+        (:func:`~fcm_petsc.chains.diagnostics.first_zero`)."""
+        return first_zero(self.grid, [self.densities(x) for x in states], fractions)
 
     def multigrid(self, config: SolverConfig, below=None) -> "DMDAMultigrid":
         return DMDAMultigrid(self.grid)

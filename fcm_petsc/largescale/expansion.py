@@ -166,3 +166,60 @@ def uniform_state_with_current(
         )
         P = P - np.linalg.solve(Jac, r[..., None])[..., 0]
     raise RuntimeError("uniform_state_with_current: Newton did not converge")
+
+
+@dataclass(frozen=True)
+class LocalExpansions:
+    """:func:`expansion`'s ``V0``, ``V1``, ``K`` and ``L`` about many uniform states at once
+    (leading axis: the states)."""
+    V0: np.ndarray      # (n, 6, 2)
+    V1: np.ndarray      # (n, 2, 6, 2)
+    K: np.ndarray       # (n, 2, 2, 2)
+    L: np.ndarray       # (n, 2, 2, 2, 2)
+
+
+def expansions(states: np.ndarray, merge_weight: float = 1.0) -> LocalExpansions:
+    """The expansion about each of the uniform states ``states`` (n, 6) of splitting and
+    merging, whole-array: the same algebra as :func:`expansion` (checked against it), without
+    its checks of uniformity and rank.  The slow modes are the uniform family's tangent,
+    ``V0 = [Zᵀ M; N]⁻¹ [0; I]``, and ``V1`` solves ``(Zᵀ M Z) y = Zᵀ Π diag(n_c) V0``: small
+    batched eliminations (:func:`solve_small`) instead of an SVD and inverses per state."""
+    M = model.source_jacobian(np.asarray(states, dtype=float), merge_weight, True)
+    n = M.shape[0]
+    Z = _KER_N
+    ZM = np.einsum("km,nkj->nmj", Z, M)                                      # (n, 4, 6)
+    tangent = np.concatenate([ZM, np.broadcast_to(N_MATRIX, (n, 2, 6))], axis=1)
+    rhs = np.zeros((n, 6, 2))
+    rhs[:, 4:, :] = np.eye(2)
+    V0 = solve_small(tangent, rhs)                                           # (n, 6, 2)
+    Pi = np.eye(6) - V0 @ N_MATRIX
+    forcing = np.concatenate([Pi @ (model.DIRECTIONS[:, c][:, None] * V0) for c in range(2)],
+                             axis=2)                                         # (n, 6, 4)
+    y = solve_small(ZM @ Z, np.einsum("km,nkj->nmj", Z, forcing))             # (n, 4, 4)
+    V1 = (Z @ y).reshape(n, 6, 2, 2).transpose(0, 2, 1, 3)                    # (n, 2, 6, 2)
+    K = np.einsum("abk,nkc->nabc", DYADS, V0, optimize=True)
+    L = np.einsum("abk,nckd->nabcd", DYADS, V1, optimize=True)
+    return LocalExpansions(V0, V1, K, L)
+
+
+def solve_small(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """``A⁻¹ B`` for a batch of small systems, ``A`` (n, m, m), ``B`` (n, m, k): Gaussian
+    elimination with partial pivoting, each step whole-array over the batch (numpy's batched
+    solve calls LAPACK once per system, which for m ≤ 6 costs ten times more)."""
+    A, B = np.array(A, dtype=float), np.array(B, dtype=float)
+    n, m, _ = A.shape
+    rows = np.arange(n)
+    for col in range(m):
+        pivot = col + np.argmax(np.abs(A[:, col:, col]), axis=1)
+        for T in (A, B):                                   # swap rows col and pivot
+            top = T[rows, col].copy()
+            T[rows, col] = T[rows, pivot]
+            T[rows, pivot] = top
+        factor = A[:, col + 1:, col] / A[:, col, col][:, None]
+        A[:, col + 1:, col:] -= factor[:, :, None] * A[:, col, None, col:]
+        B[:, col + 1:] -= factor[:, :, None] * B[:, col, None, :]
+    X = np.empty_like(B)
+    for col in range(m - 1, -1, -1):
+        X[:, col] = (B[:, col] - np.einsum("nj,njk->nk", A[:, col, col + 1:], X[:, col + 1:])
+                     ) / A[:, col, col][:, None]
+    return X

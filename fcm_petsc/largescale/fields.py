@@ -16,7 +16,6 @@ from petsc4py import PETSc
 from ..chains.diagnostics import NEGATIVE_TOLERANCE, Diagnostics
 from ..physics import model
 from ..physics.loads import net_force
-from .expansion import reconstruct
 from .grid import NCOMP, CartesianGrid
 
 
@@ -58,18 +57,12 @@ def _derivative(U: np.ndarray, r: np.ndarray, c: np.ndarray, axis: int, index: n
     return d
 
 
-def densities_and_current(grid: CartesianGrid, X: PETSc.Vec, problem
-                          ) -> tuple[np.ndarray, np.ndarray]:
-    """The owned densities ``P`` (ny, nx, 6) and current ``J`` (ny, nx, 2) of the solution."""
-    J, grad = current_and_gradient(grid, X)
-    return problem.background + reconstruct(J, grad, problem.expansion), J
-
-
 def check(grid: CartesianGrid, P: np.ndarray, problem) -> tuple[Diagnostics, tuple]:
     """The checks of the chains' :class:`~fcm_petsc.chains.diagnostics.Diagnostics` (row sums
     by the trapezoidal rule along x) and the predicted end of physical loads: ``(fraction,
     (x, z, chain))`` where, the response being linear in the loads, the first density
-    vanishes (inf: none falls)."""
+    vanishes (inf: none falls; NaN for the nonlinear equations, whose response is not linear
+    in the loads)."""
     mpi = grid.da.getComm().tompi4py()
     x, z = grid.owned_coordinates()
     flat = P.reshape(-1, model.NDIR)
@@ -95,6 +88,8 @@ def check(grid: CartesianGrid, P: np.ndarray, problem) -> tuple[Diagnostics, tup
     diag = Diagnostics(finite, min_density, min_location, max_density, physical, fz, fx,
                        deviation, applied, (float(fx[0]), float(fz[0])),
                        (float(fx[0] - fx[-1]), float(fz[0] - fz[-1])), grid.periodic)
+    if not problem.linearized:
+        return diag, (float("nan"), (float("nan"), float("nan"), 0))
     # P = P_bg + f p: a falling density vanishes at f = P_bg / (P_bg - P)
     drop = problem.background - flat
     with np.errstate(divide="ignore", invalid="ignore"):

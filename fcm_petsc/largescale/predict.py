@@ -57,6 +57,8 @@ def predicted_vanishing(scene, comm: PETSc.Comm) -> tuple[float, tuple[float, fl
 def cause(vanishing: tuple[float, tuple[float, float, int]]) -> str:
     """The prediction in words."""
     fraction, (x, z, k) = vanishing
+    if np.isnan(fraction):
+        return ""
     if not np.isfinite(fraction):
         return "the large-scale equations predict no density to fall"
     return (f"the large-scale equations predict chain {k} at x = {x:.4g}, z = {z:.4g} to "

@@ -21,11 +21,14 @@ from .expansion import Expansion, expansion
 
 @dataclass(frozen=True)
 class LargeScaleProblem:
-    """The expansion about the scene's background, its boundary matrices, and the loads."""
+    """The expansion about the scene's background, its boundary matrices, the loads, and
+    whether the equations are linearised (else the local uniform state's: :mod:`.nonlinear`)."""
     expansion: Expansion
     boundaries: Boundaries
     loads: tuple
     background: np.ndarray
+    linearized: bool = True
+    merge_weight: float = 1.0
 
     @classmethod
     def from_scene(cls, scene) -> "LargeScaleProblem":
@@ -43,16 +46,20 @@ class LargeScaleProblem:
                                                                           m.merging),
                                  side("left") if open_sides else None,
                                  side("right") if open_sides else None),
-                   tuple(scene.loads), P)
+                   tuple(scene.loads), P, bool(m.linearize), float(m.merge_weight))
 
 
 def check(scene) -> None:
     """Refuse a scene the large-scale equations cannot serve (see the module docstring)."""
     m, d, where = scene.model, scene.domain, f"{scene.source}: [model] equations = \"large-scale\""
-    if not m.linearize:
-        raise SceneError(f"{where}: needs linearize = true (the large-scale equations with the "
-                         "moduli of the background; the nonlinear model at large scales is "
-                         "not implemented)")
+    if not m.linearize and d.periodic:
+        raise SceneError(f"{where}: the nonlinear equations need open sides or walls (a loaded "
+                         "periodic slab sits at the uniform state carrying the mean load, which "
+                         "the open bottom's relation about the background does not hold): use "
+                         "linearize = true, or lateral = \"open\" or \"wall\"")
+    if d.boundary != "background":
+        raise SceneError(f"{where}: needs boundary = \"background\" (the bottom's and sides' "
+                         "relations are those of the background)")
     if not m.merging:
         raise SceneError(f"{where}: splitting alone has no physical large-scale limit (its "
                          "slow densities n_k·J/3 are negative in some direction wherever a "

@@ -17,7 +17,7 @@ from ..solve.config import SolverConfig
 from ..solve.sequencing import solve_equations
 from ..solve.stats import SolveStats
 from .equations import LargeScaleEquations
-from .fields import check, densities_and_current
+from .fields import check
 from .grid import CartesianGrid
 from .problem import LargeScaleProblem
 
@@ -39,6 +39,8 @@ class LargeScaleResult:
     def note(self) -> str:
         """The prediction in words, for the run's summary line."""
         f, (x, z, k) = self.vanishing
+        if np.isnan(f):
+            return ""
         if not np.isfinite(f):
             return "; no density falls with the load"
         return (f"; chain {k} at x = {x:.4g}, z = {z:.4g} would vanish first, at "
@@ -52,7 +54,7 @@ def solve_scene(scene, problem: LargeScaleProblem, comm: PETSc.Comm, config: Sol
     grid = CartesianGrid.for_domain(scene.domain, comm)
     equations = LargeScaleEquations(grid, problem)
     solution = solve_equations(equations, scene.solver, config, log=log)
-    P, J = densities_and_current(grid, solution.U, problem)
+    P, J = equations.densities_and_current(solution.U)
     solution.close()
     diag, vanishing = check(grid, P, problem)
     return LargeScaleResult(grid, P, J, solution.stats, diag, vanishing)

@@ -204,8 +204,8 @@ class LargeScaleDiscretisation:
         """The operator ``A`` on its pattern (with the rigid motions as its near null space,
         for algebraic multigrid)."""
         g = self.grid
-        A = matrix_on_arrays(self._pattern, WIDTH, g.dof_range, g.dof_range, g.da.getComm())
-        return A
+        return matrix_on_arrays(self._pattern, WIDTH, g.dof_range, g.dof_range, g.da.getComm(),
+                                block_size=NCOMP)
 
     def assemble_jacobian(self, U: np.ndarray, A: PETSc.Mat) -> None:
         """Write the (constant) operator into ``A``."""

@@ -8,8 +8,8 @@ operators R A P) where the grid halves at least twice, else PETSc's algebraic mu
 (``-pc_type gamg``, the rigid motions of J its near null space).  Measured on a periodic
 64 × 32 slab at spacings 1 to 0.125 (4 k to 263 k unknowns), to a relative 1e-10: the
 geometric multigrid 9 to 10 iterations at every spacing about the isotropic state and 26 about
-family B at q = 0.5; the algebraic one 33 to 38 about the isotropic state, and about B(0.5)
-no convergence in 500 iterations at spacings 1 and 0.5 (the advective zeroth-order term).  The densities the solution
+family B at q = 0.5; the algebraic one 33 to 37 about the isotropic state, and about B(0.5)
+no convergence within 500 iterations (the advective zeroth-order term).  The densities the solution
 implies are reconstructed from J and ∇J (:func:`~.expansion.reconstruct`), for the checks and
 the output.
 """
@@ -31,11 +31,7 @@ from .problem import LargeScaleProblem
 #: ``pc_type`` is chosen by :meth:`LargeScaleEquations.solver_defaults`.
 DEFAULTS = {"snes_type": "ksponly", "ksp_type": "fgmres", "ksp_rtol": "1e-10",
             "ksp_atol": "1e-14", "ksp_max_it": "500", "ksp_gmres_restart": "30",
-            "pc_mg_galerkin": "both",
-            # three SOR sweeps a level: the iterations of PETSc's Chebyshev smoother (10 and 26
-            # on the isotropic and B(0.5) slabs) at half its set-up (no eigenvalue estimates)
-            "mg_levels_ksp_type": "richardson", "mg_levels_pc_type": "sor",
-            "mg_levels_ksp_max_it": "3"}
+            "pc_mg_galerkin": "both"}
 #: ... of the linear equations: one set-up of the multigrid, whose Galerkin products need not
 #: keep what a numeric-only redo would use;
 LINEAR_DEFAULTS = {"mat_product_clear": "true"}
@@ -47,6 +43,8 @@ NONLINEAR_DEFAULTS = {"snes_type": "newtonls", "snes_linesearch_type": "bt",
                       "ksp_rtol": "1e-8"}
 #: The geometric multigrid needs at least this many levels to be the default.
 MIN_MG_LEVELS = 3
+#: Richardson sweeps of SOR on each level of the geometric multigrid.
+SMOOTHING_SWEEPS = 3
 
 
 class LargeScaleEquations:
@@ -166,7 +164,17 @@ class DMDAMultigrid:
                               _halvings(grid.nz - 1))
 
     def configure(self, pc: PETSc.PC) -> None:
-        pc.setMGLevels(self.levels)     # (R A P coarse operators: -pc_mg_galerkin, a default)
+        """The levels, and on each three Richardson sweeps of SOR (``-mg_levels_`` options
+        override them): the iterations of PETSc's Chebyshev smoother (10 and 26 on the
+        isotropic and B(0.5) slabs) at half its set-up, which estimates eigenvalues.  R A P
+        coarse operators: ``-pc_mg_galerkin``, a default.  (Set here, not as defaults in the
+        options database, where GAMG's levels would read them too and diverge.)"""
+        pc.setMGLevels(self.levels)
+        for level in range(1, self.levels):
+            smoother = pc.getMGSmoother(level)
+            smoother.setType(PETSc.KSP.Type.RICHARDSON)
+            smoother.setTolerances(max_it=SMOOTHING_SWEEPS)
+            smoother.getPC().setType(PETSc.PC.Type.SOR)
 
     def update(self, X: PETSc.Vec, J: PETSc.Mat, pc: PETSc.PC) -> None:
         """Nothing: the coarse operators follow the fine one at the PC's set-up."""

@@ -117,7 +117,7 @@ class NonlinearLargeScaleDiscretisation:
     def create_matrix(self) -> PETSc.Mat:
         g = self.grid
         return matrix_on_arrays(self._linear._pattern, WIDTH, g.dof_range, g.dof_range,
-                                g.da.getComm())
+                                g.da.getComm(), block_size=NCOMP)
 
     def assemble_jacobian(self, U_local: np.ndarray, A: PETSc.Mat) -> None:
         S = self.cells.stencil(self.element_matrices(U_local))

@@ -18,7 +18,8 @@ _ARRAYS = "fcm_csr_arrays"
 
 def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]]], width: int,
                      row_range: tuple[int, int], col_range: tuple[int, int],
-                     comm: PETSc.Comm, values: np.ndarray | None = None) -> PETSc.Mat:
+                     comm: PETSc.Comm, values: np.ndarray | None = None,
+                     block_size: int | None = None) -> PETSc.Mat:
     """An AIJ matrix with exactly the nonzeros ``(rows[i], cols[i, :])`` of each block
     ``(rows, cols)`` that ``blocks()`` yields (global indices, each of this rank's rows in one
     block, cols < 0 ignored), built on value arrays of its own that :func:`value_writer`
@@ -34,6 +35,7 @@ def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]
     the nonzeros), so an assembly is a scatter, not an insertion, and ``V`` can be written
     a block at a time.  The matrix is marked MAT_NO_OFF_PROC_ENTRIES (each rank writes only
     its own rows, so an assembly sends no messages; PETSc refuses another rank's entries).
+    ``block_size``: the unknowns per node, for the preconditioners that use it (GAMG).
     """
     n_rows = row_range[1] - row_range[0]
     c0, c1 = col_range
@@ -58,6 +60,8 @@ def matrix_on_arrays(blocks: Callable[[], Iterable[tuple[np.ndarray, np.ndarray]
     size = ((n_rows, None), (c1 - c0, None))
     A = PETSc.Mat().createAIJWithArrays(size, csr[0] if comm.getSize() == 1 else tuple(csr),
                                         comm=comm)
+    if block_size is not None:          # (createAIJWithArrays leaves it 1 whatever it is told)
+        A.setBlockSizes(block_size, block_size)
     A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, True)
     A.setOption(PETSc.Mat.Option.NO_OFF_PROC_ENTRIES, True)
     if values is not None:

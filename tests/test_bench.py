@@ -135,7 +135,7 @@ def test_report_lists_targets_with_measured_values(quick_out):
 def test_bad_usage_exits_2():
     r = subprocess.run([sys.executable, "-m", "fcm_petsc.bench", "nonsense-study"], cwd=ROOT,
                        capture_output=True, text=True, timeout=60)
-    assert r.returncode == 2 and "invalid choice" in r.stderr
+    assert r.returncode == 2 and "unknown study nonsense-study" in r.stderr
 
 
 def test_split_arguments_sends_unknown_options_to_petsc():

@@ -212,4 +212,4 @@ def test_the_solver_record_accounts_for_every_lattice(write_scene, tmp_path):
         # the whole solve contains each lattice's own set-up and solve (plus the interpolation
         # and clean-up between them): an accounting identity, not a timing
         assert 0 < seconds.sum() <= g.attrs["wall_seconds"]
-    assert "all 3 lattice(s)" in r.stdout
+    assert "all 3 lattices: " in r.stdout

@@ -24,7 +24,7 @@ def solved(width, depth, h, periodic, surface, force, angle=90.0, linearized=Fal
     problem = Problem(np.ones(6), 1.0, True, linearized, surface, loads)
     solution = solve(problem, lattice, options or {}, scheme=scheme)
     return solution, check(lattice, solution.densities(), problem.background,
-                           problem.applied_force())
+                           problem.applied_force(), surface)
 
 
 def test_residual_history_holds_each_solve_once():
@@ -84,7 +84,10 @@ def test_inflow_surface_reports_the_transmitted_force():
     # bond fluxes telescope, round-off only)
     assert d.force_balance_deviation < 1e-9
     assert max(abs(w) for w in d.wall_force) < 1e-9
-    assert "every row within" in d.force_summary()
+    summary = d.force_summary()
+    assert "the surface row carries" in summary and "of the applied vertical force" in summary
+    assert "inflow surface prescribes densities" in summary and "unexpected" not in summary
+    assert "every row below carries the same vertical force" in summary
 
 
 def test_open_sides_report_what_the_walls_take():
@@ -96,4 +99,6 @@ def test_open_sides_report_what_the_walls_take():
     assert wx == pytest.approx(d.row_force_x[0] - d.row_force_x[-1], abs=1e-14)
     assert 0.05 < wx < d.applied_force[0]    # the walls take a share of the shear, not all
     assert d.force_balance_deviation >= wx - 1e-12
-    assert "the side walls take" in d.force_summary()
+    summary = d.force_summary()
+    assert summary.startswith("the surface row carries the applied force;")
+    assert "force crosses the open sides" in summary and "horizontally" in summary

@@ -4,6 +4,7 @@ Collective: every rank of the communicator calls :func:`run` with the same argum
 """
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -23,7 +24,7 @@ from ..chains.problem import Problem
 from ..chains.solver import solve
 from ..errors import EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, SceneError
 from ..files.layout import RootAttributes, SolverAttributes, SolverSeries
-from ..files.output import check_writable, write
+from ..files.output import check_writable, sidecar_paths, write
 from ..files.provenance import available_memory_bytes, git_commit, ranks_on_node
 from ..scene import Scene, estimate_memory_bytes, load_scene
 from ..solve.config import SolverConfig
@@ -101,15 +102,17 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     nz, nx = scene.domain.shape
     problem = Problem.from_scene(scene)
     fill = None if initial_guess is None else from_file(initial_guess, problem)
-    log(f"fcm-petsc {__version__}: {scene.source}: {nz} x {nx} lattice, spacing "
-        f"{scene.domain.spacing:g}, {scene.domain.unknowns:,} unknowns, {comm.getSize()} rank(s)")
+    d = scene.domain
+    log(f"fcm-petsc {__version__}: {scene.source}: {d.width:g} × {d.depth:g} λ (width × depth) "
+        f"at spacing {d.spacing:g}: {nx} × {nz} nodes (nx × nz), {d.unknowns:,} unknowns, "
+        f"{_count(comm.getSize(), 'rank')}")
     lattice = Lattice.for_domain(scene.domain, comm)
     solution = solve(problem, lattice, scene.solver, log=log, scheme=scene.numerics.scheme,
                      config=config, initial=None if fill is None else partial(fill, lattice))
     stats = solution.stats
     log(stats.multigrid)
     P = solution.densities()
-    diag = check(lattice, P, problem.background, problem.applied_force())
+    diag = check(lattice, P, problem.background, problem.applied_force(), problem.surface)
     write(path, lattice, P, _root_attributes(scene, problem, lattice, stats.options, initial_guess),
           _solver_attributes(stats, diag),
           SolverSeries(residual_history=stats.residual_history,
@@ -120,11 +123,8 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
                        level_newton_iterations=[s.newton_iterations for s in stats.levels],
                        level_linear_iterations=[s.linear_iterations for s in stats.levels],
                        level_seconds=[s.own_seconds for s in stats.levels]))
-    log(f"{'converged' if stats.converged else 'not converged'} ({stats.reason}): "
-        f"{stats.newton_iterations} Newton steps, {stats.linear_iterations} linear iterations, "
-        f"{lattice.unknowns:,} unknowns, setup {stats.setup_seconds:.2f} s, solve "
-        f"{stats.solve_seconds:.2f} s on the fine lattice; {_all_levels(stats)}; min density "
-        f"{diag.min_density:.4g}, {diag.force_summary()}, wrote {path}")
+    for line in summary_lines(stats, diag, path):
+        log(line)
     return RunResult(scene, path, stats, diag)
 
 
@@ -183,12 +183,35 @@ def _solver_attributes(stats: SolveStats, diag: Diagnostics) -> SolverAttributes
     )
 
 
-def _all_levels(stats: SolveStats) -> str:
-    """The whole solve, every grid-sequencing lattice included, and the fine lattice's share."""
-    share = stats.own_seconds / stats.wall_seconds if stats.wall_seconds > 0 else float("nan")
-    return (f"all {len(stats.levels)} lattice(s): {stats.newton_iterations_all_levels} Newton "
-            f"steps, {stats.linear_iterations_all_levels} linear iterations, "
-            f"{stats.wall_seconds:.2f} s (fine lattice {100 * share:.0f} %)")
+def summary_lines(stats: SolveStats, diag: Diagnostics, path: Path) -> list[str]:
+    """The closing summary of a run: how the solve converged, on the fine lattice and on
+    all of them; the densities' range; the force balance in words; the files written."""
+    x, z, k = diag.min_location
+    head = f"{'converged' if stats.converged else 'not converged'} ({stats.reason})"
+    if stats.linear_problem:
+        fine = f"one linear solve of {_count(stats.linear_iterations, 'iteration')}"
+    else:
+        fine = (f"{_count(stats.newton_iterations, 'Newton step')} and "
+                f"{_count(stats.linear_iterations, 'linear iteration')} on the fine lattice")
+    lines = [f"{head}: {fine} ({stats.unknowns:,} unknowns; set-up {stats.setup_seconds:.2f} s, "
+             f"solve {stats.solve_seconds:.2f} s)"]
+    if len(stats.levels) > 1:
+        share = stats.own_seconds / stats.wall_seconds if stats.wall_seconds > 0 else math.nan
+        lines.append(f"all {_count(len(stats.levels), 'lattice')}: "
+                     f"{_count(stats.newton_iterations_all_levels, 'Newton step')}, "
+                     f"{_count(stats.linear_iterations_all_levels, 'linear iteration')}, "
+                     f"{stats.wall_seconds:.2f} s (the fine lattice {100 * share:.0f} % of it)")
+    lines.append(f"densities from {diag.min_density:.4g} (chain {k} at x = {x:.4g}, z = "
+                 f"{z:.4g}) to {diag.max_density:.4g}")
+    lines.append(f"force balance: {diag.force_summary()}")
+    side = sidecar_paths(path)
+    lines.append(f"wrote {path} (and {side['xmf'].name}, {side['json'].name} beside it)")
+    return lines
+
+
+def _count(n: int, noun: str) -> str:
+    """``n`` and ``noun``, plural unless n is 1."""
+    return f"{n:,} {noun}" + ("" if n == 1 else "s")
 
 
 

@@ -1,7 +1,8 @@
 """``fcm-bench [STUDY ...] [--out DIR] [--quick] [options] [PETSc options]``.
 
 Studies: ``accuracy``, ``workprecision``, ``solvers``, ``workunits``, ``iterations``, ``domain``,
-``parallel``, ``report`` or ``all`` (the default: every study, then the report).  Run it under
+``parallel``, ``report`` or ``all`` (every study, then the report; the full sizes take hours,
+``--quick`` seconds).  Without a study it prints its help and does nothing.  Run it under
 ``mpirun -n 2`` to measure on two ranks; ``parallel`` needs at least two ranks and relaunches
 itself under ``mpirun -n 2`` when started on one.  This program's own flags are taken out of
 the argument list and the rest goes to ``petsc4py.init`` (the only place PETSc is initialised
@@ -10,7 +11,8 @@ here): a PETSc option given on the command line applies to *every* run of every 
 ``OMP_NUM_THREADS`` defaults to 1 (set before PETSc loads).
 
 Exit status: 0 when every requested study ran (failing solvers are rows of its tables, not
-errors), 2 for bad usage, 1 for an internal error.
+errors) and for ``--help``, 2 for bad usage (no study named among them), 1 for an internal
+error.
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ import sys
 import time
 from pathlib import Path
 
+from ..errors import UsageError
 from ..files.provenance import git_commit as _git_commit
 from ..solve.options import split_arguments as split
 from .studies import STUDIES
@@ -44,10 +47,16 @@ def split_arguments(argv: list[str]) -> tuple[list[str], list[str]]:
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="fcm-bench", usage=USAGE,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
         description="Accuracy and cost of fcm-petsc: each study writes a CSV, a Markdown table "
-                    "and a PNG figure into --out. Unrecognised options go to PETSc.")
-    p.add_argument("studies", nargs="*", choices=CHOICES, metavar="STUDY",
-                   help=f"one or more of {', '.join(CHOICES)} (default: all)")
+                    "and a PNG figure into --out. Unrecognised options go to PETSc and apply "
+                    "to every run of every study.",
+        epilog="examples:\n"
+               "  fcm-bench all --quick --out /tmp/bench         # every study at tiny sizes\n"
+               "  mpirun -n 2 fcm-bench domain --out bench-out   # the domain rule's study\n\n"
+               "docs/measurements/README.md says which study measured which table.")
+    p.add_argument("studies", nargs="*", metavar="STUDY",
+                   help=f"one or more of {', '.join(CHOICES)}")
     p.add_argument("--out", default="bench-out", help="output folder (default: bench-out)")
     p.add_argument("--quick", action="store_true",
                    help="tiny sizes (seconds), for tests; default: the full sizes (hours)")
@@ -77,9 +86,19 @@ def _names(text: str | None, allowed: tuple[str, ...], what: str, p) -> tuple[st
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    own, petsc_args = split_arguments(argv)
     p = parser()
+    try:
+        own, petsc_args = split_arguments(argv)
+    except UsageError as exc:
+        p.error(str(exc))               # exits 2
     args = p.parse_args(own)            # exits 2 with a usage line on bad usage
+    if not args.studies:                # the full studies take hours: only when named
+        p.print_help()
+        sys.stderr.write("fcm-bench: name a study, or all\n")
+        return 2
+    unknown = [s for s in args.studies if s not in CHOICES]
+    if unknown:
+        p.error(f"unknown study {', '.join(unknown)}; the studies are {', '.join(CHOICES)}")
 
     # one thread per rank unless told otherwise: SuperLU_dist (and hypre) are built with
     # OpenMP here, and a thread per core on every rank oversubscribes the machine (measured:
@@ -98,7 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     plan = cases.QUICK if args.quick else cases.FULL
     comm = PETSc.COMM_WORLD
     echo = Printer(comm, args.verbose)
-    todo = list(STUDY_ORDER) if not args.studies or "all" in args.studies else \
+    todo = list(STUDY_ORDER) if "all" in args.studies else \
         [s for s in STUDY_ORDER if s in args.studies]
     out = Path(args.out)
     if comm.getRank() == 0:
@@ -114,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
         repeat_below=args.repeat_below or plan.repeat_below,
         argv=argv, petsc_argv=petsc_args, figures=not args.no_figures,
         max_unknowns=args.max_unknowns)
-    echo(f"fcm-bench {plan.name}: studies {', '.join(todo)}; {comm.getSize()} rank(s); out "
+    echo(f"fcm-bench {plan.name}: studies {', '.join(todo)}; {comm.getSize()} "
+         f"rank{'' if comm.getSize() == 1 else 's'}; out "
          f"{out}; load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     if petsc_args:
         echo(f"PETSc options from the command line apply to every run: {' '.join(petsc_args)}")

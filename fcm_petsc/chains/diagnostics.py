@@ -3,8 +3,10 @@
 Force balance is reported against what the surface row actually transmits, not the applied
 force: with the traction surface the two agree to round-off, with the inflow surface the
 outgoing chains cancel much of the load, so only the transmitted force is a reference for
-the rows below.  On a periodic slab every row carries it (round-off, for the trapezoidal
-scheme); with open sides the side walls take the rest, reported as ``wall_force``.
+the rows below.  On a periodic slab and between side walls every row carries its vertical
+part (round-off, for the trapezoidal scheme); with open sides force crosses the sides, where
+the background's chains enter, and the difference between the surface and the bottom row is
+reported as ``wall_force``.
 
 Each function works on this rank's owned block and reduces over the communicator, so every
 rank gets the same answer.  Inactive nodes (:func:`fcm_petsc.chains.geometry.inactive`) are left
@@ -22,6 +24,9 @@ from .lattice import Lattice
 
 #: A density below ``-NEGATIVE_TOLERANCE · max(1, max P)`` is negative beyond round-off.
 NEGATIVE_TOLERANCE = 1e-9
+#: The traction surface row carries the applied vertical force to this fraction of it (the
+#: surface rows prescribe it; round-off of the row sum).
+SURFACE_TOLERANCE = 1e-9
 
 
 @dataclass(frozen=True)
@@ -39,19 +44,55 @@ class Diagnostics:
     surface_force: tuple[float, float]   # (x, z) force the surface row transmits
     wall_force: tuple[float, float]      # surface row force - bottom row force
     periodic: bool
+    side_walls: bool = False
+    surface: str = "traction"            # the surface condition: "traction" or "inflow"
 
     def message(self) -> str:
         return _negative(self.min_density, self.min_location) + ": the solution is unphysical"
 
     def force_summary(self) -> str:
-        """One phrase: the force through the surface row and where it goes below."""
-        (ax, az), (sx, sz), (wx, wz) = self.applied_force, self.surface_force, self.wall_force
-        text = (f"surface row carries force (x, z) = ({sx:.4g}, {sz:.4g}) of ({ax:.4g}, "
-                f"{az:.4g}) applied")
-        if self.periodic:
-            return text + f", every row within {self.force_balance_deviation:.2e} of it"
-        return text + (f", the side walls take ({wx:.4g}, {wz:.4g}) of it by the bottom "
-                       f"(at most {self.force_balance_deviation:.4g} by any row)")
+        """The force balance in words, relative to the applied vertical force: what the
+        surface row, the rows below and the bottom carry, and why.  Only a surface row that
+        does not carry the applied force under the traction surface is called unexpected;
+        the rest is what the boundary conditions make of it (``docs/model.md``)."""
+        (ax, az), (sx, sz) = self.applied_force, self.surface_force
+        fz, fx = np.asarray(self.row_force_z), np.asarray(self.row_force_x)
+        if not az > 0:
+            return (f"no load applied; the rows carry at most "
+                    f"{max(np.abs(fz).max(), np.abs(fx).max()):.1e} (round-off)")
+
+        def share(value: float, of: float = az) -> str:
+            return f"{100 * value / of:.4g} %"
+
+        tilted = abs(ax) > 1e-12 * az
+        if abs(sz - az) <= SURFACE_TOLERANCE * az:
+            text = "the surface row carries the applied force"
+        elif self.surface == "inflow":
+            text = (f"the surface row carries {share(sz)} of the applied vertical force (the "
+                    "inflow surface prescribes densities: the chains coming back up carry the "
+                    "rest away)")
+        else:
+            text = (f"the surface row carries {share(sz)} of the applied vertical force, where "
+                    "the traction surface should carry all of it: unexpected")
+        below = fz[1:] if fz.size > 1 else fz
+        drift = float(np.max(np.abs(below - sz)) / az)
+        if self.periodic or self.side_walls:
+            sides = "periodic sides" if self.periodic else "side walls"
+            exact = "round-off" if drift <= 1e-9 else (
+                "the discretisation error: the positive scheme limits there; "
+                "[numerics] scheme = \"second-order\" conserves rows to round-off")
+            text += (f"; every row below carries the same vertical force, to {drift:.1e} of "
+                     f"it ({sides}: {exact})")
+            if self.side_walls and tilted:
+                text += (f"; the bottom row carries {share(fx[-1], ax)} of the horizontal "
+                         "force, the side walls take the rest")
+            return text
+        text += (f"; the rows below carry {share(below.min())} to {share(below.max())} of "
+                 f"it vertically, {share(fz[-1])} at the bottom")
+        if tilted:
+            text += f" (horizontally {share(fx[-1], ax)} at the bottom)"
+        return text + (": force crosses the open sides, where the background's chains enter "
+                       "(by design, docs/model.md)")
 
 
 def _extremes(lattice: Lattice, P: np.ndarray):
@@ -164,8 +205,9 @@ def _negative(min_density: float, location: tuple[float, float, int]) -> str:
 
 
 def check(lattice: Lattice, P: np.ndarray, background: np.ndarray,
-          applied: tuple[float, float]) -> Diagnostics:
-    """Diagnostics of owned densities ``P`` ``(ny, nx, 6)``; ``applied = (F_x, F_z)``."""
+          applied: tuple[float, float], surface: str = "traction") -> Diagnostics:
+    """Diagnostics of owned densities ``P`` ``(ny, nx, 6)``; ``applied = (F_x, F_z)``;
+    ``surface`` the surface condition (for the force-balance summary's words)."""
     mpi = lattice.da.getComm().tompi4py()
     finite, min_density, min_location, max_density, physical = _extremes(lattice, P)
 
@@ -180,5 +222,6 @@ def check(lattice: Lattice, P: np.ndarray, background: np.ndarray,
     return Diagnostics(finite, min_density, min_location, max_density, physical, fz, fx,
                        deviation, (float(applied[0]), float(applied[1])),
                        (float(fx[0]), float(fz[0])),
-                       (float(fx[0] - fx[-1]), float(fz[0] - fz[-1])), lattice.periodic)
+                       (float(fx[0] - fx[-1]), float(fz[0] - fz[-1])), lattice.periodic,
+                       lattice.side_walls, surface)
 

@@ -16,10 +16,12 @@ no PETSc; the functions that touch the options database import it when called.
 from __future__ import annotations
 
 import ctypes
+import difflib
 import sys
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Callable, Iterator
 
+from ..errors import UsageError
 from .config import COARSE_PREFIX, FCM_OPTIONS
 
 if TYPE_CHECKING:
@@ -181,20 +183,39 @@ def split_arguments(argv: list[str], with_value: tuple[str, ...], flags: tuple[s
     bare words are the program's; any other ``-option`` is PETSc's and takes the next word
     as its value unless that word starts with ``-`` or ``own_word`` claims it (for fcm-run
     a ``.toml`` file, the scene; for fcm-bench a study's name).
+
+    Every word is honoured or refused here, before PETSc sees it
+    (:class:`~fcm_petsc.errors.UsageError`, one line naming the fix):
+
+    * ``--name`` that abbreviates one of the program's own long options is that option;
+      one close to such an option (``--overwite``) is refused with the near miss;
+    * any other ``--name`` is the PETSc option ``-name``: PETSc reads its options with one
+      dash or two alike, and the one spelling is what the solve's checks and the output's
+      record see;
+    * ``-name=value`` is refused: PETSc takes an option's value from the next word, and would
+      otherwise keep an option literally named ``name=value`` and run with the default.
     """
+    own_long = [o for o in (*with_value, *flags) if o.startswith("--")]
     own, petsc = [], []
     i = 0
     while i < len(argv):
         a = argv[i]
         name = a.split("=", 1)[0]
+        if _is_key(a, 2) and name not in with_value and name not in flags:
+            a = _long_option(a, name, own_long)
+            name = a.split("=", 1)[0]
         if name in with_value:
             n = 1 if "=" in a else 2
-            own += argv[i:i + n]
+            own += [a, *argv[i + 1:i + n]]
             i += n
         elif a in flags:
             own.append(a)
             i += 1
         elif a.startswith("-") and len(a) > 1:
+            if _is_key(a, 1) and "=" in a:
+                key, value = a.split("=", 1)
+                raise UsageError(f"{argv[i]}: PETSc takes an option's value from the next "
+                                 f"word: write {key} {value}".rstrip())
             petsc.append(a)
             if i + 1 < len(argv) and not argv[i + 1].startswith("-") \
                     and not own_word(argv[i + 1]):
@@ -205,6 +226,29 @@ def split_arguments(argv: list[str], with_value: tuple[str, ...], flags: tuple[s
             own.append(a)
             i += 1
     return own, petsc
+
+
+def _is_key(word: str, dashes: int) -> bool:
+    """``word`` is ``-name`` (``dashes`` 1) or ``--name`` (2), the name starting with a
+    letter (``-1`` is a number)."""
+    return (len(word) > dashes and word[:dashes] == "-" * dashes
+            and word[dashes:dashes + 1].isalpha())
+
+
+def _long_option(word: str, name: str, own_long: list[str]) -> str:
+    """A ``--name`` word that is not one of the program's own long options as written: the
+    own option it abbreviates (argparse's rule), else the PETSc option ``-name``; refused
+    where it is a near miss of an own option."""
+    value = word[len(name):]
+    matches = [o for o in own_long if o.startswith(name)]
+    if len(matches) == 1:
+        return matches[0] + value
+    if matches:
+        raise UsageError(f"{name} is ambiguous: {', '.join(matches)}")
+    near = difflib.get_close_matches(name, own_long, n=1, cutoff=0.75)
+    if near:
+        raise UsageError(f"unknown option {name}: did you mean {near[0]}?")
+    return word[1:]
 
 
 def help_lines() -> list[str]:

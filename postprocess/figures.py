@@ -1,6 +1,8 @@
 """Figures (matplotlib, Agg, PNG): responses against position with insets, and superposition.
 
-Lengths are in units of the mean free path λ; stresses in units with a·D·f* = 1.
+Lengths are in units of the mean free path λ; stresses in units with a·D·f* = 1.  Every title
+names the loads, the box and the spacing (:func:`describe_loads`, :func:`describe_box`), and a
+footnote states the units and how the insets are normalised.
 """
 from __future__ import annotations
 
@@ -12,9 +14,29 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .comparisons import SuperpositionCheck, WidthSeries
+from .output_file import Load, OutputFile
 
 DPI = 90
 FIGSIZE = (8.0, 5.6)  # inches: 720 × 504 pixels, < 150 kB per PNG
+UNITS = "stress in units a·D·f* = 1, lengths in mean free paths λ"
+
+
+def describe_box(out: OutputFile) -> str:
+    """``60 × 30 λ (width × depth) at spacing 0.25: 241 × 140 nodes (nx × nz)``."""
+    domain = out.scene["domain"]
+    return (f"{float(domain['width']):g} × {float(domain['depth']):g} λ (width × depth) at spacing "
+            f"{out.spacing:g}: {out.nx} × {out.nz} nodes (nx × nz)")
+
+
+def describe_loads(loads: Sequence[Load]) -> str:
+    """``load F = 1 at x = 30, α = 90°, width 1 λ``, or the loads listed."""
+    if not loads:
+        return "no loads"
+    if len(loads) == 1:
+        ld = loads[0]
+        return f"load F = {ld.force:g} at x = {ld.x:g}, α = {ld.angle:g}°, width {ld.width:g} λ"
+    return f"{len(loads)} loads: " + ", ".join(
+        f"F = {ld.force:g} at x = {ld.x:g} (α {ld.angle:g}°, width {ld.width:g})" for ld in loads)
 
 
 def response_figure(series: WidthSeries, path: Path, *, title: str, level_symbol: str,
@@ -39,7 +61,10 @@ def response_figure(series: WidthSeries, path: Path, *, title: str, level_symbol
         ax.set_ylim(min(0.0, 1.1 * lowest), 1.9 * max(peaks))  # room for the insets above the curves
     ax.set_xlabel(f"{coord_symbol}  [λ]")
     ax.set_ylabel(response_label)
-    ax.set_title(title, fontsize=10)
+    ax.set_title(title, fontsize=9)
+    fig.text(0.99, 0.005, f"{UNITS}; left inset: each curve / its peak against "
+             f"{'(' + coord_symbol + ')' if ' ' in coord_symbol else coord_symbol} / {level_symbol}",
+             ha="right", va="bottom", fontsize=6, color="0.35")
     ax.legend(loc="center right", fontsize=8, framealpha=0.9, bbox_to_anchor=(1.0, 0.32))
     ax.grid(alpha=0.3)
 
@@ -89,7 +114,8 @@ def superposition_figure(checks: Sequence[SuperpositionCheck], path: Path, *, ti
     top.plot([], [], "k-", label="joint run")
     top.plot([], [], "k--", label="sum of single-load runs")
     top.set_ylabel("σ_zz − σ_zz,bg")
-    top.set_title(title, fontsize=10)
+    top.set_title(title, fontsize=9)
+    fig.text(0.99, 0.005, UNITS, ha="right", va="bottom", fontsize=6, color="0.35")
     top.legend(fontsize=7, ncol=2)
     top.grid(alpha=0.3)
     bottom.set_xlabel("x  [λ]")
@@ -102,7 +128,7 @@ def superposition_figure(checks: Sequence[SuperpositionCheck], path: Path, *, ti
 
 
 def _save(fig: Figure, path: Path) -> None:
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.02, 1, 1))
     fig.savefig(path, dpi=DPI, pil_kwargs={"optimize": True})
 
 

@@ -59,8 +59,9 @@ def horizontal_response(out: OutputFile, depth: float) -> Profile:
 
     Interpolation: each of the two rows bracketing the depth is interpolated linearly in x from its
     own nodes onto a common grid of spacing h/2, then the two are combined linearly in depth.  The
-    grid covers the x range both rows share (open sides) or one full period, both ends included
-    (periodic sides).  ValueError for a depth outside the lattice.
+    grid covers the x range both rows share (open sides and walls, inactive nodes left out) or one
+    full period, both ends included (periodic sides).  ValueError for a depth outside the
+    lattice.
     """
     r = depth / (out.spacing * ROW_FACTOR)
     if not -_TOL <= r <= out.nz - 1 + _TOL:
@@ -72,11 +73,12 @@ def horizontal_response(out: OutputFile, depth: float) -> Profile:
     if out.periodic:
         coord = np.arange(SAMPLES_PER_SPACING * out.nx + 1) * step
         rows = [np.interp(coord, out.x[k], response[k], period=out.period) for k in (j, j + 1)]
-    else:
-        lo = max(out.x[j, 0], out.x[j + 1, 0])
-        hi = min(out.x[j, -1], out.x[j + 1, -1])
+    else:   # (a walled box's inactive node past the right wall is NaN: left out)
+        active = [np.isfinite(response[k]) for k in (j, j + 1)]
+        lo = max(out.x[k][a][0] for k, a in zip((j, j + 1), active))
+        hi = min(out.x[k][a][-1] for k, a in zip((j, j + 1), active))
         coord = np.arange(math.ceil(lo / step - _TOL), math.floor(hi / step + _TOL) + 1) * step
-        rows = [np.interp(coord, out.x[k], response[k]) for k in (j, j + 1)]
+        rows = [np.interp(coord, out.x[k][a], response[k][a]) for k, a in zip((j, j + 1), active)]
     z = np.full_like(coord, depth)
     return Profile(level=float(depth), coord=coord, x=coord, z=z, normal=(0.0, 1.0),
                    response=(1.0 - t) * rows[0] + t * rows[1],

@@ -38,7 +38,8 @@ class ProfileStats:
 @dataclass(frozen=True)
 class LineFit:
     """Least-squares line ``y = slope·x + intercept`` with coefficient of determination ``r2``
-    over ``points`` finite points (NaN with fewer than two)."""
+    over ``points`` finite points: no line (NaN) from fewer than two, and no ``r2`` (NaN) from
+    fewer than three, where a line passes through every point whatever they are."""
     slope: float
     intercept: float
     r2: float
@@ -80,7 +81,7 @@ def fit_line(x: np.ndarray, y: np.ndarray) -> LineFit:
     slope, intercept = np.polyfit(x, y, 1)
     ss_tot = float(np.sum((y - y.mean()) ** 2))
     ss_res = float(np.sum((y - (slope * x + intercept)) ** 2))
-    r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 else _NAN
+    r2 = 1.0 - ss_res / ss_tot if ss_tot > 0 and x.size >= 3 else _NAN
     return LineFit(float(slope), float(intercept), r2, int(x.size))
 
 

@@ -142,3 +142,156 @@ def test_python_dash_m_runs_the_command(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     _one_error_line(done.stderr, str(missing))
+
+
+# --- the reference (docs/fcm-post.md), the default planes, warnings, fits --------------------
+
+def _documented_paths(summary: dict) -> set[str]:
+    """The key paths of a summary.json in docs/fcm-post.md's notation (<label>, [], <series>,
+    <stats>, <fit>), children of the file's own records (solver, provenance) left out."""
+    from postprocess.reference import OPAQUE, SERIES_AT, SUMMARY_KEYS
+    documented = {k for k, _ in SUMMARY_KEYS}
+    found: set[str] = set()
+
+    def walk(value, path: str) -> None:
+        found.add(path)
+        if path in OPAQUE:
+            return
+        if isinstance(value, list):
+            for item in value:
+                if isinstance(item, dict):
+                    walk(item, path + "[]")
+            return
+        if not isinstance(value, dict):
+            return
+        for key, child in value.items():
+            if path == "files":
+                name = "files.<label>"
+            elif path in SERIES_AT and f"{path}.{key}" not in documented:
+                name = f"<series>.{key}"
+            elif path in ("<series>.stats[]", "<series>.elastic_stats[]"):
+                name = f"<stats>.{key}"
+            elif path in ("<series>.fit", "<series>.elastic_fit"):
+                name = f"<fit>.{key}"
+            else:
+                name = f"{path}.{key}" if path else key
+            walk(child, name)
+
+    walk(summary, "")
+    found.discard("")
+    found = {"<stats>" if p in ("<series>.stats[]", "<series>.elastic_stats[]") else p
+             for p in found}
+    return found
+
+
+def test_every_summary_key_is_documented_and_every_documented_key_written(runs, tmp_path):
+    from postprocess.reference import SUMMARY_KEYS
+    out = tmp_path / "post"
+    assert main([str(p) for p in runs] + ["--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    written = _documented_paths(summary) - {"<stats>", "layers[]", "superposition[]",
+                                            "domain_size[]", "superposition[].checks[]",
+                                            "domain_size[].changes[]", "files.<label>.loads[]"}
+    documented = {k for k, _ in SUMMARY_KEYS}
+    assert written - documented == set(), "keys fcm-post writes that docs/fcm-post.md leaves out"
+    assert documented - written == set(), "keys docs/fcm-post.md names that fcm-post did not write"
+
+
+def test_fcm_post_page_matches_the_code():
+    from postprocess.reference import markdown
+    page = (REPO / "docs" / "fcm-post.md").read_text()
+    assert page == markdown(), "regenerate: python -m postprocess.reference --markdown > docs/fcm-post.md"
+
+
+def test_printed_headers_are_the_documented_columns(runs, tmp_path, capsys):
+    from postprocess.cli import HEADERS, ROW_HEADERS
+    from postprocess.reference import COLUMNS
+    documented = {c for c, _ in COLUMNS}
+    assert set(HEADERS + ROW_HEADERS) <= documented
+    assert main([str(runs[0]), "--out", str(tmp_path / "post")]) == 0
+    printed = capsys.readouterr().out
+    assert all(h in printed for h in HEADERS + ROW_HEADERS)
+
+
+def test_help_has_an_example_and_the_grouping_rules_and_version_prints():
+    done = subprocess.run([sys.executable, "-m", "postprocess", "--help"], cwd=REPO,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0
+    for needle in ("examples:", "fcm-post runs/normal.h5", "superposition:", "layers:",
+                   "domain size:", "--tolerance", "docs/fcm-post.md"):
+        assert needle in done.stdout, needle
+    from fcm_petsc.version import __version__
+    done = subprocess.run([sys.executable, "-m", "postprocess", "--version"], cwd=REPO,
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 0 and done.stdout.strip() == f"fcm-post {__version__}"
+
+
+def test_default_planes_follow_the_domain_rule(tmp_path):
+    """The fixture's 40 x 16 box at spacing 0.25 (open sides, traction, isotropic): the rule
+    trusts planes to 1 % down to the deepest row below that, and the default planes stop there."""
+    from postprocess import read_output
+    from postprocess.box import box_error, default_levels
+    path = runs_one(tmp_path, 40.0, 16.0)
+    out = read_output(path)
+    chosen = default_levels(out)
+    assert len(chosen.levels) == 6 and chosen.note == ""
+    assert all(e < 0.01 for e in chosen.errors)
+    deeper = [z for z in out.row_depths if z > max(chosen.levels) + 1e-9]
+    assert deeper and box_error(out, deeper[0]) >= 0.01     # the next row is not trusted
+
+
+def runs_one(directory: Path, width: float, depth: float, **kw) -> Path:
+    load = Load(width / 2, 1.0, 90.0, 0.0)
+    return write_response(directory / "one.h5", width=width, depth=depth, spacing=0.25,
+                          loads=[load], response=flamant_from_above(load), **kw)
+
+
+def test_a_named_plane_the_rule_does_not_trust_is_warned_about(tmp_path, capsys):
+    path = runs_one(tmp_path, 40.0, 16.0)
+    assert main([str(path), "--depths", "2", "14", "--out", str(tmp_path / "post")]) == 0
+    err = capsys.readouterr().err
+    warnings = [line for line in err.splitlines() if "warning" in line]
+    # z = 14 in a 40 x 16 box: the rule estimates several per cent (depth 16 < 2 z)
+    assert len(warnings) == 1 and "z = 14:" in warnings[0] and "box error at" in warnings[0]
+    assert "would reach 1 %" in warnings[0]
+    summary = json.loads((tmp_path / "post" / "summary.json").read_text())
+    errors = summary["files"]["one"]["depth_planes"]["box_error"]
+    assert errors[0] < 0.01 <= errors[1]
+
+
+def test_without_the_rule_the_planes_lie_in_the_upper_third_with_a_note(tmp_path, capsys):
+    path = runs_one(tmp_path, 40.0, 16.0, lateral="periodic")
+    assert main([str(path), "--out", str(tmp_path / "post")]) == 0
+    assert "the domain rule does not cover periodic sides" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "post" / "summary.json").read_text())
+    planes = summary["files"]["one"]["depth_planes"]
+    assert max(planes["levels"]) <= summary["files"]["one"]["depth"] / 3 + 0.01
+    assert planes["box_error"] == [None] * 6
+
+
+def test_fits_from_two_planes_report_no_r2_and_from_one_no_line(tmp_path, capsys):
+    path = runs_one(tmp_path, 40.0, 16.0)
+    assert main([str(path), "--depths", "2", "4", "--out", str(tmp_path / "two")]) == 0
+    printed = capsys.readouterr().out
+    assert "(through two planes: no R²)" in printed and "R² 1.0000" not in printed
+    summary = json.loads((tmp_path / "two" / "summary.json").read_text())
+    assert summary["files"]["one"]["depth_planes"]["fit"]["r2"] is None
+    assert main([str(path), "--depths", "3", "--out", str(tmp_path / "one")]) == 0
+    printed = capsys.readouterr().out
+    assert "no line (1 plane with a width)" in printed and "nan" not in printed
+
+
+def test_negative_intercepts_print_with_one_sign():
+    from postprocess.cli import _fit
+    from postprocess.profile_shape import fit_line
+    text = _fit(fit_line([1.0, 2.0, 3.0], [-1.0, 0.0, 1.0]), "z")
+    assert text.startswith("w½ = 1.0000 z − 2.0000") and "+ -" not in text
+
+
+def test_figure_titles_name_the_load_the_box_and_the_spacing(tmp_path):
+    from postprocess import read_output
+    from postprocess.figures import describe_box, describe_loads
+    out = read_output(runs_one(tmp_path, 40.0, 16.0))
+    assert describe_loads(out.loads) == "load F = 1 at x = 20, α = 90°, width 0 λ"
+    assert describe_box(out) == (f"40 × 16 λ (width × depth) at spacing 0.25: {out.nx} × "
+                                 f"{out.nz} nodes (nx × nz)")

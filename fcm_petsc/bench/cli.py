@@ -101,8 +101,8 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"unknown study {', '.join(unknown)}; the studies are {', '.join(CHOICES)}")
 
     # one thread per rank unless told otherwise: SuperLU_dist (and hypre) are built with
-    # OpenMP here, and a thread per core on every rank oversubscribes the machine (measured:
-    # SuperLU_dist 80x slower on a loaded 2-core machine).  Must precede loading PETSc.
+    # OpenMP here, and a thread per core on every rank oversubscribes the machine.  Must
+    # precede loading PETSc.
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     import petsc4py
     petsc4py.init([sys.argv[0]] + petsc_args)

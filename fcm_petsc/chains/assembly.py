@@ -143,7 +143,7 @@ class Discretisation:
         S = pb.source(U)
         own = L.owned
         # chain by chain on contiguous columns (S's are, model.source): one copy, then 1-D
-        # gathers (168 -> 94 ms on 238 k nodes, with model.source's)
+        # gathers of contiguous values instead of strided ones from the interleaved array
         Ut, St = np.ascontiguousarray(U.T), S.T
         F = np.empty((NDIR, own.size)).T
         for k in range(NDIR):

@@ -306,7 +306,7 @@ class LatticeMultigrid:
         into the level's matrix, the same object at every rebuild: a kept product would keep
         its intermediate data for a numeric-only redo (``-matptap_via nonscalable``: the
         whole ``A P``, 0.55 GB a rank at depth 200), and the symbolic phase costs less than
-        the all-at-once algorithm's numeric phase alone (docs/accuracy-and-cost.md)."""
+        the all-at-once algorithm's numeric phase alone (docs/measurements/cost.md)."""
         prod, dead, op = finer_op.ptap(self.transfers[l + 1]), self.dead[l], self.operators[l]
         if op is None:              # the first: the product itself, the dead diagonal added
             if dead is not None:

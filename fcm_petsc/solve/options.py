@@ -41,11 +41,10 @@ COMMON_DEFAULTS = {
     "ksp_gmres_restart": "50",
     "pc_type": "mg",
     # the smoother (every level but those below): 3 Richardson sweeps of SOR (each rank's
-    # block symmetric Gauss-Seidel) before and after the coarse correction.  GMRES(3) sweeps
-    # (the first default) took the same Newton steps at 35-47 % more time per linear
-    # iteration (their orthogonalisation; 3 more vectors a level); block-Jacobi ILU(0) (the
-    # second) the same steps in the same time, but its factors are a second copy of every
-    # level's matrix (1.4 M scene, one rank: 1,351 against 1,120 MB)
+    # block symmetric Gauss-Seidel) before and after the coarse correction: no set-up, no
+    # factors, no orthogonalisation.  GMRES(3) sweeps take the same Newton steps but
+    # orthogonalise every sweep and keep 3 more vectors a level; block-Jacobi ILU(0) takes
+    # the same steps but its factors are a second copy of every level's matrix
     "mg_levels_ksp_type": "richardson",
     "mg_levels_ksp_max_it": "3",
     "mg_levels_pc_type": "sor",
@@ -57,8 +56,8 @@ COMMON_DEFAULTS = {
     f"{GALERKIN_SMOOTHER_PREFIX}pc_type": "bjacobi",
     f"{GALERKIN_SMOOTHER_PREFIX}sub_pc_type": "ilu",
     # the coarsest level's LU by MUMPS (one rank; on several each rank's redundant copy):
-    # PETSc's own LU of the 1,000-2,000-node Galerkin level (33 nonzeros a row, fill 10) was
-    # 80 % of a 26 k-unknown solve
+    # PETSc's own LU fills the 1,000-2,000-node Galerkin level (33 nonzeros a row) tenfold
+    # and, refactored at every Newton step, dominates the solves of small lattices
     "mg_coarse_pc_factor_mat_solver_type": "mumps",
     "mg_coarse_redundant_pc_factor_mat_solver_type": "mumps",
     # a Galerkin product frees what it keeps for a numeric-only redo (the multigrid makes
@@ -75,9 +74,9 @@ NONLINEAR_DEFAULTS = {"snes_type": "newtonls", "snes_linesearch_type": "l2",
                       "snes_stol": "1e-12", "ksp_rtol": "1e-8"}
 LINEAR_DEFAULTS = {"snes_type": "ksponly", "ksp_rtol": "1e-12", "ksp_atol": "1e-13"}
 #: On more than one rank the multigrid's Galerkin products ``Pᵀ A P`` use PETSc's
-#: "nonscalable" algorithm (``A P``, then ``Pᵀ (A P)``): at depth 200 (2 ranks) its symbolic
-#: and numeric phases together take a third of the all-at-once algorithm's numeric phase
-#: alone.  What it keeps for a numeric-only redo, the whole ``A P`` (0.55 GB a rank there),
+#: "nonscalable" algorithm (``A P``, then ``Pᵀ (A P)``): its symbolic and numeric phases
+#: together cost less than the all-at-once algorithm's numeric phase alone
+#: (docs/measurements/cost.md).  What it keeps for a numeric-only redo, the whole ``A P``,
 #: ``-mat_product_clear`` frees.  One rank's (SeqAIJ) products have no such choice.
 PARALLEL_DEFAULTS = {"matptap_via": "nonscalable"}
 

@@ -34,8 +34,8 @@ def grid_sequence_levels(equations: Equations, config: SolverConfig) -> int:
     most ``grid_sequence_max_spacing``, as far as the grid coarsens.
 
     Newton from the background takes its damped steps on the coarsest grid, and on deep
-    domains they are many (depth 160, spacing 0.25: 13 on the spacing-0.5 lattice, 60 % of the
-    run; down to spacing 2, 94 x 161 nodes: 10 steps there and 26 % of a run 43 % shorter).
+    domains they are many (depth 160, spacing 0.25: 13 on the spacing-0.5 lattice; down to
+    spacing 2, 94 x 161 nodes, 10 there, each on a sixteenth of the spacing-0.5 unknowns).
     A node count, because on a small domain a lattice coarser than the load needs more of them
     (force 3 on 60 x 15 at spacing 0.5 started on spacing 2: 487 Newton steps against 150);
     a spacing, because one too coarse for the chains' mean free path does not give a start

@@ -2,8 +2,9 @@
 
 When the lattice multigrid cannot solve a Newton step's linear system (a lattice that does not
 resolve the mean free path, far from the solution), FGMRES's residual stalls within a few
-per cent of its start and the solve used to run all 200 iterations of ``-ksp_max_it`` before
-the MUMPS fallback: about 310 s on depth 500's spacing-1 lattice.  :class:`StagnationTest`
+per cent of its start; without this test the solve would run all 200 iterations of
+``-ksp_max_it``, each a cycle over every level, before the MUMPS fallback takes over.
+:class:`StagnationTest`
 is PETSc's default test (``KSPConvergedDefault``: relative and absolute tolerance against
 the initial residual norm, divergence tolerance, NaN) plus one rule: at every multiple of
 ``window`` iterations (``-fcm_ksp_stagnation_its``, 25) the residual must be at most half

@@ -9,7 +9,8 @@
 #   sbatch --nodes=2 --ntasks-per-node=32 --time=02:00:00 \
 #          jobs/slurm/fcm.sbatch jobs/scenes/normal.toml runs/normal.h5 -snes_monitor -log_view
 #
-# Everything after OUT.h5 goes to PETSc (fcm-run passes options it does not know to PETSc).
+# Everything after OUT.h5 goes to fcm-run: PETSc options, and --strict (refuse options no
+# PETSc object of the solve reads, instead of warning: for campaigns).
 # Environment knobs (export them, or sbatch --export=ALL,NAME=value):
 #   FCM_LAUNCHER  srun (default: PMI launch, binding and accounting by Slurm) or mpirun
 #   FCM_SRUN_ARGS extra srun flags, e.g. "--mpi=pmix" or "--mpi=pmi2" (site-specific)
@@ -19,14 +20,17 @@
 #   FCM_SETUP     a shell snippet run before the solve ("module load petsc py-h5py", "source
 #                 ~/venvs/fcm/bin/activate", ...)
 #   FCM_OVERWRITE set to 1 to replace an existing OUT.h5 (default: fcm-run refuses, exit 2)
-# Exit status: fcm-run's (0 ok, 2 bad scene/usage, 3 unphysical: a negative or non-finite
-# density (file kept with physical = false), 4 not converged, 5 output error; docs/exit-codes.md),
-# so a dependent job (--dependency=afterok:ID) runs only after a physical, converged solve.
+#   FCM_NTASKS    ranks when run outside Slurm (default 2; under Slurm: SLURM_NTASKS)
+# Exit status: fcm-run's (docs/exit-codes.md): 0 converged and physical; 2 bad scene, option or
+# usage, or too large for the job (nothing written); 3 unphysical (a negative or non-finite
+# density: file kept with physical = false); 4 not converged; 5 output error; 6 PETSc error.
+# So a dependent job (--dependency=afterok:ID) runs only after a physical, converged solve.
 #
-# Memory: about 16 KiB per lattice node in total over all ranks (BYTES_PER_NODE in
-# fcm_petsc/scene/reading.py; 6 unknowns per node); fcm-run refuses a scene that will not fit in the
-# memory of the nodes it runs on.  More in docs/cluster.md.  PETSc is memory-bandwidth bound: choose ranks per node by measurement
-# (PETSc's `make streams`), often fewer than the cores.
+# Memory: about 5.6 KiB per lattice node in total over all ranks (BYTES_PER_NODE in
+# fcm_petsc/scene/cost.py; 6 unknowns per node); fcm-run refuses a scene that will not fit in
+# the memory of the nodes it runs on.  PETSc is memory-bandwidth bound: choose ranks per node
+# by measurement (PETSc's `make streams`), often fewer than the cores.  More in
+# docs/cluster.md.
 #
 #SBATCH --job-name=fcm
 #SBATCH --nodes=1

@@ -73,7 +73,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OutputFileError, OSError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
-    print(f"figures and {SUMMARY} in {args.out}")
+    figures = summary["figures"]
+    print(f"\nwrote {args.out / SUMMARY}" + (f" and {len(figures)} figure{'' if len(figures) == 1 else 's'}: "
+                                             f"{', '.join(figures)}" if figures else ""))
     return 0
 
 

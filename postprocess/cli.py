@@ -67,7 +67,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         summary = _analyse(outs, _labels(args.files), args.depths, args.distances, args.out,
                            args.tolerance)
-        summary["fcm_post"] = {"version": _version(), "tolerance": args.tolerance,
+        summary["analysis"] = {"program": PROG, "version": _version(), "tolerance": args.tolerance,
                                "command": " ".join([PROG, *(argv if argv is not None else sys.argv[1:])])}
         (args.out / SUMMARY).write_text(json.dumps(plain(summary, strict_json=True), indent=1) + "\n")
     except (OutputFileError, OSError) as exc:

@@ -85,10 +85,11 @@ FIGURES = [
 #: .h5, made unique with _2, _3, ...); ``[]`` an element of a list; ``<series>``, ``<stats>``
 #: and ``<fit>`` the objects described under those names.
 SUMMARY_KEYS = [
-    ("fcm_post", "how the summary was made"),
-    ("fcm_post.version", "fcm-post's version (fcm-petsc's)"),
-    ("fcm_post.tolerance", "the box error the default planes stay below (--tolerance)"),
-    ("fcm_post.command", "the command line"),
+    ("analysis", "how the summary was made"),
+    ("analysis.program", "`fcm-post`"),
+    ("analysis.version", "fcm-post's version (fcm-petsc's)"),
+    ("analysis.tolerance", "the box error the default planes stay below (--tolerance)"),
+    ("analysis.command", "the command line"),
     ("files", "one entry per file, by label"),
     ("files.<label>", "one file's analysis"),
     ("files.<label>.path", "the file as given"),

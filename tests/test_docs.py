@@ -1,5 +1,8 @@
-"""The documentation: README.md and docs/*.md link to files that exist, name only options and
-scene keys the code knows, and the repository points at nothing outside itself."""
+"""The documentation: README.md and docs/**/*.md link to files that exist, every page is
+reachable from the README, they name only options and scene keys the code knows, the guide
+carries no lab notebook (dates, issue numbers, commits: those belong to docs/measurements/ and
+the README's cost table), and the repository points at nothing outside itself.  The commands
+the pages give are run or checked by tests/test_docs_commands.py."""
 from __future__ import annotations
 
 import re
@@ -14,9 +17,10 @@ from fcm_petsc.scene import SceneError, parse_scene, scene_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
-PAGES = [README, *sorted((ROOT / "docs").glob("*.md"))]
+PAGES = [README, *sorted((ROOT / "docs").rglob("*.md"))]
+MEASUREMENTS = ROOT / "docs" / "measurements"
 #: The README is the front door; the details live in docs/.  (CI's hook greps it for these.)
-README_MAX_LINES = 300
+README_MAX_LINES = 200
 README_COMMANDS = ("make run", "make test")
 
 _FENCE = re.compile(r"^```.*?^```[ \t]*$", re.S | re.M)
@@ -54,12 +58,53 @@ def _relative_links(path: Path) -> list[str]:
     return [t for t in _LINK.findall(_prose(_text(path))) if not _SCHEME.match(t)]
 
 
-def test_pages_exist_and_link_somewhere():
+def test_pages_exist_and_every_page_is_reachable_from_the_readme():
     names = {p.relative_to(ROOT).as_posix() for p in PAGES}
-    assert {"README.md", "docs/model.md", "docs/scenes.md", "docs/numerics.md"} <= names
-    # the README leads into docs/: every page there is reachable from it
-    linked = {(ROOT / t.split("#")[0]).resolve() for t in _relative_links(README)}
-    assert {p.resolve() for p in PAGES[1:]} <= linked, "a docs/ page the README does not link"
+    assert {"README.md", "docs/index.md", "docs/tutorial.md", "docs/model.md", "docs/scenes.md",
+            "docs/numerics.md", "docs/fcm-post.md", "docs/fcm-run.md",
+            "docs/measurements/README.md"} <= names
+    reached, todo = set(), [README.resolve()]
+    while todo:
+        page = todo.pop()
+        if page in reached:
+            continue
+        reached.add(page)
+        for target in _relative_links(page):
+            dest = (page.parent / target.split("#")[0]).resolve()
+            if dest.suffix == ".md" and dest.is_file():
+                todo.append(dest)
+    unreached = sorted(p.relative_to(ROOT).as_posix() for p in PAGES if p.resolve() not in reached)
+    assert not unreached, f"pages no link from the README leads to: {unreached}"
+
+
+def test_the_readme_leads_to_the_guide_index_and_the_tutorial():
+    targets = {t.split("#")[0] for t in _relative_links(README)}
+    assert {"docs/index.md", "docs/tutorial.md", "docs/fcm-post.md"} <= targets
+
+
+# A date, an issue number, or a commit hash in backticks: the marks of a lab notebook.
+_NOTEBOOK = re.compile(r"\b20\d\d-\d\d-\d\d\b|\bissue \d+|`[0-9a-f]{7}`")
+
+
+@pytest.mark.parametrize("page", [p for p in PAGES if MEASUREMENTS not in p.parents],
+                         ids=lambda p: p.relative_to(ROOT).as_posix())
+def test_the_guide_is_no_lab_notebook(page):
+    text = _text(page)
+    if page == README:       # its cost table names the commit of each row
+        text = "\n".join(l for l in text.splitlines() if not l.startswith("|"))
+    marks = _NOTEBOOK.findall(text)
+    assert not marks, f"{page.relative_to(ROOT)}: {marks} (measurements go to docs/measurements/)"
+
+
+@pytest.mark.parametrize("page", sorted(MEASUREMENTS.glob("*.md")), ids=lambda p: p.name)
+def test_every_measurement_page_names_commit_machine_and_command(page):
+    text = _text(page)
+    if page.name == "README.md":
+        assert "M1" in text and "M2" in text
+        return
+    assert re.search(r"`[0-9a-f]{7}`", text), "no commit"
+    assert re.search(r"\bM[12]\b", text), "no machine"
+    assert re.search(r"^```sh\n", text, re.M), "no command"
 
 
 @pytest.mark.parametrize("page", PAGES, ids=lambda p: p.relative_to(ROOT).as_posix())

@@ -20,7 +20,8 @@ prints (:func:`check_options` with ``listing=True`` sets the objects up without 
 
 Collective: every rank calls it with the same arguments and gets the same ``unused`` list
 (the options database is the same on every rank); the listing and the near misses are
-rank 0's.
+rank 0's.  PETSc prints the listing of an options prefix once per process: fcm-run checks once;
+a second check in one process has no listing of its own and uses the first's names.
 """
 from __future__ import annotations
 
@@ -64,6 +65,9 @@ SOLVE_TIME_OPTIONS = ("snes_view", "snes_view_pre", "snes_converged_reason",
                       "memory_view", "malloc_debug", "options_left", "info", "help")
 _LISTED = re.compile(r"^\s*-([A-Za-z][A-Za-z0-9_]*)", re.M)
 _LEVEL = re.compile(r"(mg_levels_)[0-9]+_")
+#: The option names the -help listings of this process named, normalised: PETSc lists an
+#: options prefix and title once per process, so a second check adds to the first's.
+_listed_names: set[str] = set()
 
 
 @dataclass
@@ -128,9 +132,9 @@ def check_options(scene: Scene, config: SolverConfig, comm: PETSc.Comm, *,
         free_dropped_objects(comm)
         lattice.destroy()
     text = captured[0] if captured else ""
+    _listed_names.update(normalised(n) for n in _LISTED.findall(text))
     mpi = comm.tompi4py()
-    listed = mpi.bcast({normalised(n) for n in _LISTED.findall(text)} if mpi.rank == 0
-                       else None, root=0)
+    listed = mpi.bcast(_listed_names if mpi.rank == 0 else None, root=0)
     if unused is None or not complete:     # (no PetscOptionsUsed, or a throwaway step failed)
         return OptionCheck(listing=text, complete=False)
     unused = sorted(n for n in set(unused) - defaults

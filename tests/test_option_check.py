@@ -135,3 +135,21 @@ def test_a_bad_petsc_type_is_refused_before_the_solve(write_scene, tmp_path):
     assert r.returncode == 6
     assert "Unable to find requested KSP type fgmress" in r.stderr
     assert "step" not in r.stdout and not list(tmp_path.glob("t*"))
+
+
+def test_a_coarse_option_without_grid_sequencing_says_why(write_scene, tmp_path):
+    r = fcm_run([write_scene(), "-o", tmp_path / "g.h5", "-fcm_grid_sequence", "0",
+                 "-fcm_coarse_snes_max_it", "3"])
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.splitlines() == [
+        "fcm-run: warning: -fcm_coarse_snes_max_it is read by no PETSc object of this solve "
+        "(this solve has no grid-sequencing solves: a linear scene, an initial guess or "
+        "-fcm_grid_sequence 0)"]
+
+
+@pytest.mark.parametrize("options", [["-snes_type", "newtontr"], ["-pc_type", "gamg"],
+                                     ["-ksp_type", "preonly", "-pc_type", "lu",
+                                      "-pc_factor_mat_solver_type", "mumps"]])
+def test_other_petsc_solvers_pass_the_check(write_scene, tmp_path, options):
+    r = fcm_run([write_scene(), "-o", tmp_path / "o.h5", "--strict", *options])
+    assert r.returncode == 0, r.stderr

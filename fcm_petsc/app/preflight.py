@@ -81,12 +81,19 @@ class OptionCheck:
     hints: dict[str, str] = field(default_factory=dict)
     listing: str = ""
     complete: bool = True
+    #: why an option is unused where that is known (the grid-sequencing prefix without grid
+    #: sequencing)
+    reasons: dict[str, str] = field(default_factory=dict)
 
     def messages(self) -> list[str]:
         """One phrase per unused option: its name and, where there is one, the near miss."""
-        return [f"-{name} is read by no PETSc object of this solve"
-                + (f" (did you mean -{self.hints[name]}?)" if name in self.hints else
-                   " (a typo, or an option of a solver this scene does not use?)")
+        def why(name: str) -> str:
+            if name in self.reasons:
+                return f" ({self.reasons[name]})"
+            if name in self.hints:
+                return f" (did you mean -{self.hints[name]}?)"
+            return " (a typo, or an option of a solver this scene does not use?)"
+        return [f"-{name} is read by no PETSc object of this solve{why(name)}"
                 for name in self.unused]
 
 
@@ -141,12 +148,17 @@ def check_options(scene: Scene, config: SolverConfig, comm: PETSc.Comm, *,
                     if normalised(n) not in listed and n != "help")
     candidates = sorted(listed | set(SOLVE_TIME_OPTIONS) | set(FCM_OPTIONS)
                         | {COARSE_PREFIX + n for n in listed if not n.startswith("fcm_")})
-    hints = {}
+    hints, reasons = {}, {}
     for name in unused:
-        near = difflib.get_close_matches(normalised(name), candidates, n=1, cutoff=0.75)
+        if name.startswith(COARSE_PREFIX) and (not grid_sequencing or equations.linear):
+            reasons[name] = ("this solve has no grid-sequencing solves: a linear scene, an "
+                             "initial guess or -fcm_grid_sequence 0")
+            continue
+        near = difflib.get_close_matches(normalised(name), candidates, n=2, cutoff=0.75)
+        near = [n for n in near if n != normalised(name)]
         if near:
             hints[name] = near[0]
-    return OptionCheck(unused, hints, text)
+    return OptionCheck(unused, hints, text, reasons=reasons)
 
 
 def _throwaway(scene: Scene, config: SolverConfig,
@@ -178,11 +190,14 @@ def _exercise(equations: ChainEquations, config: SolverConfig, listing: bool) ->
     then set up the direct solver it falls back to; False where PETSc stopped the step."""
     with NewtonSolver(equations, config) as newton:
         equations.fill_inflow(newton.X)
-        newton.snes.setUp()
-        newton.snes.computeJacobian(newton.X, newton.J)
+        newton.jacobian(newton.snes, newton.X, newton.J, newton.J)
         newton.ksp.setOperators(newton.J, newton.J)
         newton.ksp.setUp()
-        if listing:
+        if listing:     # (the SNES's own set-up, its line search, without a step)
+            try:
+                newton.snes.setUp()
+            except PETSc.Error:     # (some types set up only with a solution vector)
+                pass
             return True
         try:
             rtol, atol, dtol, max_it = newton.ksp.getTolerances()

@@ -71,7 +71,8 @@ def check_memory(scene: Scene, comm: PETSc.Comm) -> None:
     if available and need_per_rank * ranks_here > available:
         nz, nx = scene.domain.shape
         raise ResourceError(
-            f"{scene.source}: [domain] {nz} x {nx} nodes ({scene.domain.unknowns:,} unknowns) need about "
+            f"{scene.source}: [domain] {nx} × {nz} nodes (nx × nz, {scene.domain.unknowns:,} "
+            f"unknowns) need about "
             f"{need_per_rank * ranks_here / 2**30:.1f} GiB per node with {mpi.size} ranks, but "
             f"only {available / 2**30:.1f} GiB are available: use more nodes or a coarser spacing")
 

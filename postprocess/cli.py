@@ -68,7 +68,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         summary = _analyse(outs, _labels(args.files), args.depths, args.distances, args.out,
                            args.tolerance)
         summary["analysis"] = {"program": PROG, "version": _version(), "tolerance": args.tolerance,
-                               "command": " ".join([PROG, *(argv if argv is not None else sys.argv[1:])])}
+                               "command": " ".join([PROG, *map(str, sys.argv[1:] if argv is None
+                                                                else argv)])}
         (args.out / SUMMARY).write_text(json.dumps(plain(summary, strict_json=True), indent=1) + "\n")
     except (OutputFileError, OSError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)

@@ -310,6 +310,39 @@ def test_fcm_post_constitutive_writes_table_json_and_figure(tmp_path, capsys):
     rows = section["bins"]["windows"]
     assert rows and all(abs(r["A"] + 0.125) < 1e-9 for r in rows)
     assert "post_constitutive.png" in summary["figures"]
+    assert summary["analysis"]["constitutive"] is True
+    assert _constitutive_paths(summary["constitutive"]) == _documented_constitutive_paths(), \
+        "the constitutive section and postprocess/reference.py's CONSTITUTIVE_KEYS differ"
+
+
+def _constitutive_paths(section: dict) -> set[str]:
+    """The key paths of summary.json's constitutive section in docs/fcm-post.md's notation."""
+    from postprocess.reference import CONSTITUTIVE_OPAQUE
+    found = {"constitutive"}
+
+    def walk(value, path: str) -> None:
+        found.add(path)
+        if path in CONSTITUTIVE_OPAQUE:
+            return
+        if isinstance(value, list) and value and isinstance(value[0], dict):
+            for item in value:
+                walk(item, path + "[]")
+        elif isinstance(value, dict):
+            for key, child in value.items():
+                walk(child, f"<check>.{key}" if path in ("bins", "squares") else
+                     f"{path}.{key}" if path.startswith("<check>") else key)
+
+    for entry in section.values():
+        for key, child in entry.items():
+            found.add(f"constitutive.<label>.{key}")
+            walk(child, key)
+    return found - {"bins", "squares", "figure", "<check>.windows[]"}
+
+
+def _documented_constitutive_paths() -> set[str]:
+    """The documented paths a linearised file writes (all but ``local``, the nonlinear files')."""
+    from postprocess.reference import CONSTITUTIVE_KEYS
+    return {k for k, _ in CONSTITUTIVE_KEYS} - {"<check>.windows[].local"}
 
 
 def test_jobs_constitutive_check_quick(tmp_path):

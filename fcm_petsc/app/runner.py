@@ -4,6 +4,7 @@ Collective: every rank of the communicator calls :func:`run` with the same argum
 """
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -24,7 +25,7 @@ from ..chains.solver import solve
 from ..errors import (EXIT_OK, EXIT_UNPHYSICAL, OutputError, ResourceError, SceneError,
                       UsageError)
 from ..files.layout import RootAttributes, SolverAttributes, SolverSeries
-from ..files.output import check_writable, write
+from ..files.output import check_writable, sidecar_paths, write
 from ..files.provenance import available_memory_bytes, git_commit, ranks_on_node
 from ..largescale.geometry import grid_shape
 from ..largescale import predict
@@ -95,7 +96,8 @@ def check_memory(scene: Scene, comm: PETSc.Comm) -> None:
     if available and need_per_rank * ranks_here > available:
         nz, nx = scene.domain.shape
         raise ResourceError(
-            f"{scene.source}: [domain] {nz} x {nx} nodes ({scene.domain.unknowns:,} unknowns) need about "
+            f"{scene.source}: [domain] {nx} × {nz} nodes (nx × nz, {scene.domain.unknowns:,} "
+            f"unknowns) need about "
             f"{need_per_rank * ranks_here / 2**30:.1f} GiB per node with {mpi.size} ranks, but "
             f"only {available / 2**30:.1f} GiB are available: use more nodes or a coarser spacing")
 
@@ -128,11 +130,12 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     if large_scale and initial_guess is not None:
         raise UsageError("--initial-guess: the large-scale equations are linear and need none")
     fill = None if initial_guess is None else from_file(initial_guess, problem)
-    nz, nx = (grid_shape(scene.domain.width, scene.domain.depth, scene.domain.spacing,
-                         scene.domain.periodic) if large_scale else scene.domain.shape)
+    d = scene.domain
+    nz, nx = grid_shape(d.width, d.depth, d.spacing, d.periodic) if large_scale else d.shape
     kind, per_node = ("grid", 2) if large_scale else ("lattice", 6)
-    log(f"fcm-petsc {__version__}: {scene.source}: {nz} x {nx} {kind}, spacing "
-        f"{scene.domain.spacing:g}, {per_node * nz * nx:,} unknowns, {comm.getSize()} rank(s)")
+    log(f"fcm-petsc {__version__}: {scene.source}: {d.width:g} × {d.depth:g} λ (width × depth) "
+        f"at spacing {d.spacing:g}: {nx} × {nz} nodes (nx × nz) on a {kind}, "
+        f"{per_node * nz * nx:,} unknowns, {_count(comm.getSize(), 'rank')}")
     cause = ""
     if large_scale:
         r = solve_scene(scene, problem, comm, config, log)
@@ -148,7 +151,8 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
                          config=config, initial=None if fill is None else partial(fill, lattice))
         P = solution.densities()
         solved = Solved(lattice, P, {}, solution.stats,
-                        check(lattice, P, problem.background, problem.applied_force()),
+                        check(lattice, P, problem.background, problem.applied_force(),
+                              problem.surface),
                         problem.background, problem.total_density(problem.inflow_state), "",
                         "last node of every odd row" if lattice.side_walls else "none")
     stats, diag, grid = solved.stats, solved.diagnostics, solved.grid
@@ -165,11 +169,8 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
                        level_linear_iterations=[s.linear_iterations for s in stats.levels],
                        level_seconds=[s.own_seconds for s in stats.levels]),
           extra_fields=solved.fields)
-    log(f"{'converged' if stats.converged else 'not converged'} ({stats.reason}): "
-        f"{stats.newton_iterations} Newton steps, {stats.linear_iterations} linear iterations, "
-        f"{grid.unknowns:,} unknowns, setup {stats.setup_seconds:.2f} s, solve "
-        f"{stats.solve_seconds:.2f} s on the fine {kind}; {_all_levels(stats)}; min density "
-        f"{diag.min_density:.4g}, {diag.force_summary()}{solved.note}, wrote {path}")
+    for line in summary_lines(stats, diag, path, kind, solved.note):
+        log(line)
     return RunResult(scene, path, stats, diag, cause)
 
 
@@ -231,12 +232,37 @@ def _solver_attributes(stats: SolveStats, diag: Diagnostics) -> SolverAttributes
     )
 
 
-def _all_levels(stats: SolveStats) -> str:
-    """The whole solve, every grid-sequencing lattice included, and the fine lattice's share."""
-    share = stats.own_seconds / stats.wall_seconds if stats.wall_seconds > 0 else float("nan")
-    return (f"all {len(stats.levels)} lattice(s): {stats.newton_iterations_all_levels} Newton "
-            f"steps, {stats.linear_iterations_all_levels} linear iterations, "
-            f"{stats.wall_seconds:.2f} s (fine lattice {100 * share:.0f} %)")
+def summary_lines(stats: SolveStats, diag: Diagnostics, path: Path, kind: str = "lattice",
+                  note: str = "") -> list[str]:
+    """The closing summary of a run: how the solve converged, on the fine ``kind`` (lattice
+    or grid) and on all of them; the densities' range and the ``note`` on them (the
+    large-scale prediction); the force balance in words; the files written."""
+    x, z, k = diag.min_location
+    head = f"{'converged' if stats.converged else 'not converged'} ({stats.reason})"
+    if stats.linear_problem:
+        fine = f"one linear solve of {_count(stats.linear_iterations, 'iteration')}"
+    else:
+        fine = (f"{_count(stats.newton_iterations, 'Newton step')} and "
+                f"{_count(stats.linear_iterations, 'linear iteration')} on the fine {kind}")
+    lines = [f"{head}: {fine} ({stats.unknowns:,} unknowns; set-up {stats.setup_seconds:.2f} s, "
+             f"solve {stats.solve_seconds:.2f} s)"]
+    if len(stats.levels) > 1:
+        share = stats.own_seconds / stats.wall_seconds if stats.wall_seconds > 0 else math.nan
+        lines.append(f"all {_count(len(stats.levels), kind)}: "
+                     f"{_count(stats.newton_iterations_all_levels, 'Newton step')}, "
+                     f"{_count(stats.linear_iterations_all_levels, 'linear iteration')}, "
+                     f"{stats.wall_seconds:.2f} s (the fine {kind} {100 * share:.0f} % of it)")
+    lines.append(f"densities from {diag.min_density:.4g} (chain {k} at x = {x:.4g}, z = "
+                 f"{z:.4g}) to {diag.max_density:.4g}{note}")
+    lines.append(f"force balance: {diag.force_summary()}")
+    side = sidecar_paths(path)
+    lines.append(f"wrote {path} (and {side['xmf'].name}, {side['json'].name} beside it)")
+    return lines
+
+
+def _count(n: int, noun: str) -> str:
+    """``n`` and ``noun``, plural unless n is 1."""
+    return f"{n:,} {noun}" + ("" if n == 1 else "s")
 
 
 

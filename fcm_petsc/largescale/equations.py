@@ -160,8 +160,7 @@ class DMDAMultigrid:
 
     def __init__(self, grid: CartesianGrid):
         self.grid = grid
-        self.levels = 1 + min(_halvings(grid.nx - (0 if grid.periodic else 1)),
-                              _halvings(grid.nz - 1))
+        self.levels = levels_of(grid.nz, grid.nx, grid.periodic)
 
     def configure(self, pc: PETSc.PC) -> None:
         """The levels, and on each three Richardson sweeps of SOR (``-mg_levels_`` options
@@ -185,6 +184,12 @@ class DMDAMultigrid:
 
     def keep(self, J: PETSc.Mat) -> None:
         return None
+
+
+def levels_of(nz: int, nx: int, periodic: bool) -> int:
+    """Levels of the geometric multigrid of an ``nz`` x ``nx`` grid: one, and one more for
+    every halving of both axes' intervals."""
+    return 1 + min(_halvings(nx - (0 if periodic else 1)), _halvings(nz - 1))
 
 
 def _halvings(n: int, smallest: int = 4) -> int:

@@ -87,7 +87,8 @@ def check(grid: CartesianGrid, P: np.ndarray, problem) -> tuple[Diagnostics, tup
     applied = net_force(problem.loads)
     diag = Diagnostics(finite, min_density, min_location, max_density, physical, fz, fx,
                        deviation, applied, (float(fx[0]), float(fz[0])),
-                       (float(fx[0] - fx[-1]), float(fz[0] - fz[-1])), grid.periodic)
+                       (float(fx[0] - fx[-1]), float(fz[0] - fz[-1])), grid.periodic,
+                       grid.sides.side_walls, "traction", weak=True)
     if not problem.linearized:
         return diag, (float("nan"), (float("nan"), float("nan"), 0))
     # P = P_bg + f p: a falling density vanishes at f = P_bg / (P_bg - P)

@@ -16,10 +16,12 @@ no PETSc; the functions that touch the options database import it when called.
 from __future__ import annotations
 
 import ctypes
+import difflib
 import sys
 from contextlib import contextmanager
 from typing import TYPE_CHECKING, Callable, Iterator
 
+from ..errors import UsageError
 from .config import COARSE_PREFIX, FCM_OPTIONS
 
 if TYPE_CHECKING:
@@ -39,11 +41,10 @@ COMMON_DEFAULTS = {
     "ksp_gmres_restart": "50",
     "pc_type": "mg",
     # the smoother (every level but those below): 3 Richardson sweeps of SOR (each rank's
-    # block symmetric Gauss-Seidel) before and after the coarse correction.  GMRES(3) sweeps
-    # (the first default) took the same Newton steps at 35-47 % more time per linear
-    # iteration (their orthogonalisation; 3 more vectors a level); block-Jacobi ILU(0) (the
-    # second) the same steps in the same time, but its factors are a second copy of every
-    # level's matrix (1.4 M scene, one rank: 1,351 against 1,120 MB)
+    # block symmetric Gauss-Seidel) before and after the coarse correction: no set-up, no
+    # factors, no orthogonalisation.  GMRES(3) sweeps take the same Newton steps but
+    # orthogonalise every sweep and keep 3 more vectors a level; block-Jacobi ILU(0) takes
+    # the same steps but its factors are a second copy of every level's matrix
     "mg_levels_ksp_type": "richardson",
     "mg_levels_ksp_max_it": "3",
     "mg_levels_pc_type": "sor",
@@ -55,8 +56,8 @@ COMMON_DEFAULTS = {
     f"{GALERKIN_SMOOTHER_PREFIX}pc_type": "bjacobi",
     f"{GALERKIN_SMOOTHER_PREFIX}sub_pc_type": "ilu",
     # the coarsest level's LU by MUMPS (one rank; on several each rank's redundant copy):
-    # PETSc's own LU of the 1,000-2,000-node Galerkin level (33 nonzeros a row, fill 10) was
-    # 80 % of a 26 k-unknown solve
+    # PETSc's own LU fills the 1,000-2,000-node Galerkin level (33 nonzeros a row) tenfold
+    # and, refactored at every Newton step, dominates the solves of small lattices
     "mg_coarse_pc_factor_mat_solver_type": "mumps",
     "mg_coarse_redundant_pc_factor_mat_solver_type": "mumps",
     # a Galerkin product frees what it keeps for a numeric-only redo (the multigrid makes
@@ -73,9 +74,9 @@ NONLINEAR_DEFAULTS = {"snes_type": "newtonls", "snes_linesearch_type": "l2",
                       "snes_stol": "1e-12", "ksp_rtol": "1e-8"}
 LINEAR_DEFAULTS = {"snes_type": "ksponly", "ksp_rtol": "1e-12", "ksp_atol": "1e-13"}
 #: On more than one rank the multigrid's Galerkin products ``Pᵀ A P`` use PETSc's
-#: "nonscalable" algorithm (``A P``, then ``Pᵀ (A P)``): at depth 200 (2 ranks) its symbolic
-#: and numeric phases together take a third of the all-at-once algorithm's numeric phase
-#: alone.  What it keeps for a numeric-only redo, the whole ``A P`` (0.55 GB a rank there),
+#: "nonscalable" algorithm (``A P``, then ``Pᵀ (A P)``): its symbolic and numeric phases
+#: together cost less than the all-at-once algorithm's numeric phase alone
+#: (docs/measurements/cost.md).  What it keeps for a numeric-only redo, the whole ``A P``,
 #: ``-mat_product_clear`` frees.  One rank's (SeqAIJ) products have no such choice.
 PARALLEL_DEFAULTS = {"matptap_via": "nonscalable"}
 
@@ -187,20 +188,39 @@ def split_arguments(argv: list[str], with_value: tuple[str, ...], flags: tuple[s
     bare words are the program's; any other ``-option`` is PETSc's and takes the next word
     as its value unless that word starts with ``-`` or ``own_word`` claims it (for fcm-run
     a ``.toml`` file, the scene; for fcm-bench a study's name).
+
+    Every word is honoured or refused here, before PETSc sees it
+    (:class:`~fcm_petsc.errors.UsageError`, one line naming the fix):
+
+    * ``--name`` that abbreviates one of the program's own long options is that option;
+      one close to such an option (``--overwite``) is refused with the near miss;
+    * any other ``--name`` is the PETSc option ``-name``: PETSc reads its options with one
+      dash or two alike, and the one spelling is what the solve's checks and the output's
+      record see;
+    * ``-name=value`` is refused: PETSc takes an option's value from the next word, and would
+      otherwise keep an option literally named ``name=value`` and run with the default.
     """
+    own_long = [o for o in (*with_value, *flags) if o.startswith("--")]
     own, petsc = [], []
     i = 0
     while i < len(argv):
         a = argv[i]
         name = a.split("=", 1)[0]
+        if _is_key(a, 2) and name not in with_value and name not in flags:
+            a = _long_option(a, name, own_long)
+            name = a.split("=", 1)[0]
         if name in with_value:
             n = 1 if "=" in a else 2
-            own += argv[i:i + n]
+            own += [a, *argv[i + 1:i + n]]
             i += n
         elif a in flags:
             own.append(a)
             i += 1
         elif a.startswith("-") and len(a) > 1:
+            if _is_key(a, 1) and "=" in a:
+                key, value = a.split("=", 1)
+                raise UsageError(f"{argv[i]}: PETSc takes an option's value from the next "
+                                 f"word: write {key} {value}".rstrip())
             petsc.append(a)
             if i + 1 < len(argv) and not argv[i + 1].startswith("-") \
                     and not own_word(argv[i + 1]):
@@ -211,6 +231,29 @@ def split_arguments(argv: list[str], with_value: tuple[str, ...], flags: tuple[s
             own.append(a)
             i += 1
     return own, petsc
+
+
+def _is_key(word: str, dashes: int) -> bool:
+    """``word`` is ``-name`` (``dashes`` 1) or ``--name`` (2), the name starting with a
+    letter (``-1`` is a number)."""
+    return (len(word) > dashes and word[:dashes] == "-" * dashes
+            and word[dashes:dashes + 1].isalpha())
+
+
+def _long_option(word: str, name: str, own_long: list[str]) -> str:
+    """A ``--name`` word that is not one of the program's own long options as written: the
+    own option it abbreviates (argparse's rule), else the PETSc option ``-name``; refused
+    where it is a near miss of an own option."""
+    value = word[len(name):]
+    matches = [o for o in own_long if o.startswith(name)]
+    if len(matches) == 1:
+        return matches[0] + value
+    if matches:
+        raise UsageError(f"{name} is ambiguous: {', '.join(matches)}")
+    near = difflib.get_close_matches(name, own_long, n=1, cutoff=0.75)
+    if near:
+        raise UsageError(f"unknown option {name}: did you mean {near[0]}?")
+    return word[1:]
 
 
 def help_lines() -> list[str]:
@@ -259,11 +302,13 @@ def markdown() -> str:
         "   joined with `_`);",
         "3. the command line of `fcm-run` (or of any program that initialises petsc4py).",
         "",
-        "`fcm-run SCENE.toml -help` lists PETSc's options as the solve uses them and, under the",
+        "`fcm-run SCENE.toml -help` lists PETSc's options as the solve reads them and, under the",
         "heading \"fcm-petsc options\", the table below with the values given on the command",
-        "line. A value of an `fcm_` option of the wrong type or out of range is refused with one",
-        "line naming the option, the value and what is allowed (exit status 2): from the scene",
-        "when it is loaded, from the command line before the solve starts.",
+        "line, and exits without solving. A value of an `fcm_` option of the wrong type or out of",
+        "range is refused with one line naming the option, the value and what is allowed (exit",
+        "status 2): from the scene when it is loaded, from the command line before the solve",
+        "starts. Before the solve fcm-run also names every PETSc option that no object of the",
+        "solve reads, with its near miss, and refuses it with `--strict` ([fcm-run.md](fcm-run.md)).",
         "",
         "## fcm-petsc options",
         "",

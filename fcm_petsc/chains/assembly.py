@@ -34,6 +34,11 @@ The scheme (scene key ``[numerics] scheme``) fixes θ along each characteristic:
 * ``second-order``: θ = ½, the trapezoidal rule: second order, no cross-wind diffusion;
 * ``first-order``: θ = 1, backward Euler: every loss is implicit and every gain
   non-negative, so the update never turns a non-negative upstream state negative;
+* ``explicit``: θ = 0, forward Euler along the characteristic, ``U_k(r) = U_k(u) + h
+  S_k(U(u))``: first order, the scheme the ensemble mean of the Monte-Carlo process obeys
+  (:mod:`fcm_petsc.montecarlo`).  ``U`` is then the value a chain arrives with, before its
+  node's source acts, and a traction row counts the partner as it leaves the node, after
+  that source: ``F_k(r) = (U_k(r) + U_m(r) + h S_m(U(r)) - b_k(x)) / h``;
 * ``positive``: θ = max(½, 1 - 1/(h r_k(u))) with ``r_k = -∂S_k/∂P_k`` the local loss
   rate at the upstream node.  The coefficient of ``P_k(u)``, ``1/h - (1 - θ) r_k(u)``, is
   then never negative; where ``h r ≤ 2`` (the mean free path resolved) θ = ½ and the scheme
@@ -120,17 +125,20 @@ class Discretisation:
         self.load_factor = 1.0
         #: chain offsets m - k of the couplings at a node and at its upstream node
         self._offsets = problem.coupled_offsets()
+        self._here_offsets = (0,) if scheme == "explicit" else self._offsets
         self._up_offsets = (0,) if scheme == "first-order" else self._offsets
         #: per chain k: the chains coupled at the node and at the upstream node; the width of
         #: jacobian_values' array (both, side by side)
         self._chains = {k: tuple(np.array([(k + o) % NDIR for o in offsets], dtype=PETSc.IntType)
-                                 for offsets in (self._offsets, self._up_offsets))
+                                 for offsets in (self._here_offsets, self._up_offsets))
                         for k in range(NDIR)}
-        self._width = len(self._offsets) + len(self._up_offsets)
+        self._width = len(self._here_offsets) + len(self._up_offsets)
+        #: explicit traction rows hold the partner's source: columns k, then m's couplings
+        self._explicit_surface = scheme == "explicit" and problem.surface_coupling != 0.0
         #: image rows couple S_k at the node and, through G = U[MIRROR_X], the mirrored
         #: upstream offsets
         self._image_columns = {
-            k: np.array(sorted({(k + o) % NDIR for o in self._offsets}
+            k: np.array(sorted({(k + o) % NDIR for o in self._here_offsets}
                                | {int(MIRROR_X[(k + o) % NDIR]) for o in self._up_offsets}),
                         dtype=PETSc.IntType)
             for k in self.image_rows}
@@ -158,6 +166,8 @@ class Discretisation:
             rows = self.surface_rows[k]
             m = SURFACE_PARTNER[k]
             F[rows, k] = (U[own[rows], k] + gamma * U[own[rows], m] - self.surface_rhs(k)) / h
+            if self._explicit_surface:
+                F[rows, k] += gamma * S[own[rows], m]
         for k, m, rows in self.mirror_rows:
             F[rows, k] = (U[own[rows], k] - U[own[rows], m]) / h
         for k, rows in self.image_rows.items():
@@ -182,6 +192,8 @@ class Discretisation:
             return 0.5, 0.0
         if self.scheme == "first-order":
             return 1.0, 0.0
+        if self.scheme == "explicit":
+            return 0.0, 0.0
         if upstream is None:
             upstream = U[self.lattice.upstream[k]]
         h = self.limiter_spacing
@@ -210,7 +222,10 @@ class Discretisation:
             yield _dof(own[r], k), _dof(own[r], k)[:, None]
         for k in SURFACE_CHAINS:
             r = self.surface_rows[k]
-            chains = [k, SURFACE_PARTNER[k]] if pb.surface_coupling else [k]
+            m = SURFACE_PARTNER[k]
+            chains = [k, m] if pb.surface_coupling else [k]
+            if self._explicit_surface:
+                chains = [k] + [(m + o) % NDIR for o in self._offsets]
             yield _dof(own[r], k), _dofs((own[r], np.array(chains, dtype=PETSc.IntType)))
         for k, m, r in self.mirror_rows:
             yield _dof(own[r], k), _dofs((own[r], np.array([k, m], dtype=PETSc.IntType)))
@@ -264,7 +279,7 @@ class Discretisation:
                 Vt = np.empty((self._width, r.size))
                 here, there = Vt[:m.size], Vt[m.size:]
                 # dS_k/dP_{k+o}, in the order of self._offsets (offset 0 first: chain k)
-                B = pb.source_bands(np.take(Ut, own[r], axis=1).T, k)
+                B = pb.source_bands(np.take(Ut, own[r], axis=1).T, k)[:, :m.size]
                 np.multiply(B.T, -theta, out=here)
                 here[0] += 1.0 / h
                 B = pb.source_bands(np.take(Ut, up, axis=1).T, k)[:, :n_up]
@@ -279,9 +294,15 @@ class Discretisation:
             with rows(self.inflow_rows[k].size) as v:
                 v[:, 0] = 1.0 / h
         for k in SURFACE_CHAINS:
-            with rows(self.surface_rows[k].size) as v:
+            r = self.surface_rows[k]
+            with rows(r.size) as v:
                 v[:, 0] = 1.0 / h
-                if pb.surface_coupling:
+                if self._explicit_surface:
+                    # d(U_m + h S_m)/dU_{m+o} / h, offset 0 (chain m) first
+                    bands = pb.source_bands(U[own[r]], SURFACE_PARTNER[k])
+                    v[:, 1:1 + bands.shape[1]] = pb.surface_coupling * bands
+                    v[:, 1] += pb.surface_coupling / h
+                elif pb.surface_coupling:
                     v[:, 1] = pb.surface_coupling / h
         for k, m, r in self.mirror_rows:
             with rows(r.size) as v:

@@ -8,9 +8,9 @@ The public API is re-exported here: ``from fcm_petsc.scene import load_scene, Sc
 from ..errors import SceneError
 from .cost import BYTES_PER_NODE, estimate_memory_bytes
 from .reading import load_scene, parse_scene, scene_from_dict
-from .schema import (BOTTOMS, BOUNDARIES, EFFECTS, LATERAL, Domain, Load, Model, Numerics,
-                     Output, Scene)
+from .schema import (BOTTOMS, BOUNDARIES, EFFECTS, LATERAL, Domain, Load, Model, MonteCarlo,
+                     Numerics, Output, Scene)
 
 __all__ = ["BOTTOMS", "BOUNDARIES", "EFFECTS", "LATERAL", "BYTES_PER_NODE", "Domain", "Load",
-           "Model", "Numerics", "Output", "Scene", "SceneError", "estimate_memory_bytes",
+           "Model", "MonteCarlo", "Numerics", "Output", "Scene", "SceneError", "estimate_memory_bytes",
            "load_scene", "parse_scene", "scene_from_dict"]

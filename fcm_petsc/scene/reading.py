@@ -22,11 +22,12 @@ from ..errors import SceneError
 from ..physics import model as fcm_model
 from ..physics.loads import mean_load_state, net_force
 from ..solve.config import FCM_OPTIONS
-from .schema import (BOTTOMS, BOUNDARIES, EFFECTS, EQUATIONS, LATERAL, BackgroundSpec, Domain,
-                     Load, Model, Numerics, Output, Scene)
+from .schema import (AUTO, BOTTOMS, BOUNDARIES, EFFECTS, EQUATIONS, LATERAL, MC_MAX_REALISATIONS,
+                     MC_PLANE_FRACTIONS, MC_REALISATIONS, BackgroundSpec, Domain, Load, Model,
+                     MonteCarlo, Numerics, Output, Scene)
 from .text import is_text, kind_of, shown, toml_key, toml_value
 
-_TABLES = ("domain", "model", "loads", "numerics", "solver", "output")
+_TABLES = ("domain", "model", "loads", "numerics", "solver", "output", "monte_carlo")
 _OPTION_NAME = re.compile(r"[A-Za-z0-9_]+")
 _REQUIRED = object()
 
@@ -88,6 +89,9 @@ def scene_from_dict(d: dict, source: str = "<dict>") -> Scene:
         numerics=Numerics(scheme=numerics.string("scheme", SCHEMES[0], SCHEMES)),
         solver=_read_solver(source, d.get("solver", {})),
         output=Output(file=_read_output_file(output)),
+        monte_carlo=(_read_monte_carlo(_Table(source, "[monte_carlo]", d["monte_carlo"],
+                                              _MC_KEYS), domain)
+                     if "monte_carlo" in d else None),
         source=source,
     )
 
@@ -363,6 +367,62 @@ def _read_output_file(t: _Table) -> str | None:
         t.require("file", file, is_text(file), f"must be a string, got {kind_of(file)}")
         t.require("file", file, file != "", "must not be empty")
     return file
+
+
+# -- [monte_carlo] (fcm-mc's table; fcm-run reads and ignores it) -----------------------------
+
+_MC_KEYS = ("omega", "realisations", "standard_error", "seed", "planes", "steps", "burn_in",
+            "batches")
+#: Largest Ω: a node's counts stay far inside int64, and what fcm-mc's time per step was
+#: measured for.
+MC_MAX_OMEGA = 1e6
+MC_MAX_PLANES = 32
+
+
+def _read_monte_carlo(t: _Table, domain: Domain) -> MonteCarlo:
+    omega = t.number("omega")
+    t.require("omega", omega, 0 < omega <= MC_MAX_OMEGA,
+              f"must be in (0, {MC_MAX_OMEGA:g}] (chain quanta per unit density)")
+    target = t.get("standard_error", None)
+    if target is not None:
+        target = t.number("standard_error")
+        t.require("standard_error", target, 0 < target < 1,
+                  "must be in (0, 1) (a relative standard error: 0.01 is 1 %)")
+    realisations = _integer(t, "realisations", MC_REALISATIONS if target is None
+                            else MC_MAX_REALISATIONS, 1, 10**6)
+    seed = _integer(t, "seed", 0, 0, 2**63 - 1)
+    batches = _integer(t, "batches", 10, 2, 1000)
+    steps = _integer_or_auto(t, "steps", 1)
+    t.require("steps", steps, steps == AUTO or steps % batches == 0,
+              f"must be a multiple of batches = {batches} (each batch has steps / batches)")
+    burn_in = _integer_or_auto(t, "burn_in", 0)
+    bottom = (domain.shape[0] - 1) * domain.spacing * ROW_FACTOR
+    default = [round(f * bottom, 6) for f in MC_PLANE_FRACTIONS]
+    planes = t.get("planes", default)
+    t.require("planes", planes, isinstance(planes, list) and len(planes) <= MC_MAX_PLANES,
+              f"must be an array of at most {MC_MAX_PLANES} depths")
+    values = [_finite_float(p) for p in planes]
+    t.require("planes", planes, None not in values and all(0 <= p <= bottom for p in values),
+              f"depths must be numbers in [0, {bottom:.6g}] (the last row's depth)")
+    return MonteCarlo(omega, realisations, target, seed, tuple(values), steps, burn_in, batches)
+
+
+def _integer(t: _Table, key: str, default: int, low: int, high: int) -> int:
+    """``key`` as an integer in [low, high] (floats and bools refused)."""
+    value = t.get(key, default)
+    t.require(key, value, isinstance(value, int) and not isinstance(value, bool),
+              f"must be an integer, got {kind_of(value)}")
+    t.require(key, value, low <= value <= high, f"must be in [{low}, {high}]")
+    return value
+
+
+def _integer_or_auto(t: _Table, key: str, low: int) -> int | str:
+    value = t.get(key, AUTO)
+    if value == AUTO:
+        return AUTO
+    t.require(key, value, isinstance(value, int) and not isinstance(value, bool) and value >= low,
+              f'must be "{AUTO}" or an integer >= {low}')
+    return value
 
 
 def _finite_float(value: Any) -> float | None:

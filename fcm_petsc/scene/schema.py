@@ -147,6 +147,49 @@ class Output:
     file: str | None = None
 
 
+# -- [monte_carlo]: read by fcm-mc only (fcm_petsc.montecarlo, docs/monte-carlo.md) ----------
+
+#: ``[monte_carlo] steps`` and ``burn_in``: chosen from the relaxation time of the mean.
+AUTO = "auto"
+#: Realisations fcm-mc runs when the scene names neither a number nor a target: without a
+#: target, and at most with one.
+MC_REALISATIONS = 8
+MC_MAX_REALISATIONS = 256
+#: Depths of the default force-distribution planes, as fractions of the domain's depth.
+MC_PLANE_FRACTIONS = (0.25, 0.5, 0.75)
+
+
+@dataclass(frozen=True)
+class MonteCarlo:
+    """How ``fcm-mc`` samples the chains of a scene (``docs/monte-carlo.md``).
+
+    ``omega`` Ω: chain quanta per unit density (a node holds about Ω P_k chains k);
+    ``realisations``: independent realisations, or with a ``standard_error`` target (the
+    relative standard error of σ_zz below the load centre on every plane) at most so many;
+    ``seed``: realisation r draws from ``SeedSequence(seed, spawn_key=(r,))``; ``planes``:
+    depths (λ) whose nodes' vertical force is histogrammed; ``steps`` recorded steps and
+    ``burn_in`` steps per realisation (integers, or `AUTO`: from the relaxation time);
+    ``batches``: batch means per realisation (``steps`` a multiple of it).
+    """
+
+    omega: float
+    realisations: int = MC_REALISATIONS
+    standard_error: float | None = None
+    seed: int = 0
+    planes: tuple[float, ...] = ()
+    steps: int | str = AUTO
+    burn_in: int | str = AUTO
+    batches: int = 10
+
+    def table(self) -> dict[str, Any]:
+        """The table as `Scene.to_toml` writes it (no ``standard_error`` when there is none)."""
+        items = dataclasses.asdict(self)
+        items["planes"] = list(self.planes)
+        if self.standard_error is None:
+            del items["standard_error"]
+        return items
+
+
 @dataclass(frozen=True)
 class Scene:
     """One numerical experiment.
@@ -161,6 +204,7 @@ class Scene:
     numerics: Numerics
     solver: dict[str, str]
     output: Output
+    monte_carlo: MonteCarlo | None = None
     source: str = field(default="<string>", compare=False)
 
     def to_toml(self) -> str:
@@ -176,6 +220,8 @@ class Scene:
             ("[solver]", self.solver),
             ("[output]", {} if self.output.file is None else {"file": self.output.file}),
         ]
+        if self.monte_carlo is not None:
+            sections.append(("[monte_carlo]", self.monte_carlo.table()))
         lines = [f"# fcm-petsc scene as solved, defaults filled in; read from {toml_value(self.source)}"]
         for title, items in sections:
             lines += ["", title] + [f"{key} = {toml_value(value)}" for key, value in items.items()]

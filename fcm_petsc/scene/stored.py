@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from ..physics import model as fcm_model
-from .schema import Domain, Load, Model, Numerics, Output, Scene
+from .schema import AUTO, Domain, Load, Model, MonteCarlo, Numerics, Output, Scene
 
 
 class StoredSceneError(ValueError):
@@ -57,7 +57,34 @@ def stored_scene(table: dict[str, Any], background: np.ndarray | None = None,
                  Numerics(_text(_table(table, "numerics"), "numerics", "scheme",
                                 Numerics().scheme)),
                  {str(k): str(v) for k, v in solver.items()},
-                 Output(output if isinstance(output, str) else None), source=source)
+                 Output(output if isinstance(output, str) else None),
+                 monte_carlo=_monte_carlo(table.get("monte_carlo")), source=source)
+
+
+def _monte_carlo(table: Any) -> MonteCarlo | None:
+    """A stored ``[monte_carlo]`` table (fcm-mc's), None when absent; keys it does not know
+    are ignored, ``omega`` must be a number."""
+    if table is None:
+        return None
+    if not isinstance(table, dict):
+        raise StoredSceneError("monte_carlo is not a table")
+    defaults = MonteCarlo(1.0)
+    omega = _number(table, "monte_carlo", "omega")
+
+    def integer(key: str) -> int | str:
+        value = table.get(key, getattr(defaults, key))
+        return value if isinstance(value, (int, str)) and not isinstance(value, bool) \
+            else getattr(defaults, key)
+    target = table.get("standard_error")
+    planes = table.get("planes", [])
+    return MonteCarlo(omega, integer("realisations"),
+                      float(target) if isinstance(target, (int, float)) else None,
+                      integer("seed"),
+                      tuple(float(p) for p in planes if isinstance(p, (int, float)))
+                      if isinstance(planes, list) else (),
+                      integer("steps") if table.get("steps") != AUTO else AUTO,
+                      integer("burn_in") if table.get("burn_in") != AUTO else AUTO,
+                      integer("batches"))
 
 
 def _table(table: dict[str, Any], key: str) -> dict[str, Any]:

@@ -87,6 +87,11 @@ class Discretisation:
         self.lattice, self.problem, self.scheme = lattice, problem, scheme
         #: the spacing h of the positive scheme's θ(h r) (default: the lattice's own)
         self.limiter_spacing = lattice.h if limiter_spacing is None else float(limiter_spacing)
+        #: the rows assembled: a coarser lattice standing in for an explicit fine one (a
+        #: multigrid level, a grid-sequencing solve) is first-order, since θ = 0 is unstable
+        #: at a larger spacing (h > 2/9 on the isotropic state: docs/monte-carlo.md)
+        self.rows_scheme = ("first-order" if scheme == "explicit"
+                            and lattice.h > self.limiter_spacing * (1 + 1e-9) else scheme)
         self.log_events = log_events
         L = lattice
         self.surface_rows = {k: _indices(L.surface) for k in SURFACE_CHAINS}
@@ -125,8 +130,8 @@ class Discretisation:
         self.load_factor = 1.0
         #: chain offsets m - k of the couplings at a node and at its upstream node
         self._offsets = problem.coupled_offsets()
-        self._here_offsets = (0,) if scheme == "explicit" else self._offsets
-        self._up_offsets = (0,) if scheme == "first-order" else self._offsets
+        self._here_offsets = (0,) if self.rows_scheme == "explicit" else self._offsets
+        self._up_offsets = (0,) if self.rows_scheme == "first-order" else self._offsets
         #: per chain k: the chains coupled at the node and at the upstream node; the width of
         #: jacobian_values' array (both, side by side)
         self._chains = {k: tuple(np.array([(k + o) % NDIR for o in offsets], dtype=PETSc.IntType)
@@ -134,7 +139,8 @@ class Discretisation:
                         for k in range(NDIR)}
         self._width = len(self._here_offsets) + len(self._up_offsets)
         #: explicit traction rows hold the partner's source: columns k, then m's couplings
-        self._explicit_surface = scheme == "explicit" and problem.surface_coupling != 0.0
+        self._explicit_surface = (self.rows_scheme == "explicit"
+                                  and problem.surface_coupling != 0.0)
         #: image rows couple S_k at the node and, through G = U[MIRROR_X], the mirrored
         #: upstream offsets
         self._image_columns = {
@@ -188,11 +194,11 @@ class Discretisation:
 
         ``upstream`` gives the upstream states instead (rows), for rows of those only.
         """
-        if self.scheme == "second-order":
+        if self.rows_scheme == "second-order":
             return 0.5, 0.0
-        if self.scheme == "first-order":
+        if self.rows_scheme == "first-order":
             return 1.0, 0.0
-        if self.scheme == "explicit":
+        if self.rows_scheme == "explicit":
             return 0.0, 0.0
         if upstream is None:
             upstream = U[self.lattice.upstream[k]]
@@ -250,7 +256,7 @@ class Discretisation:
         """
         L, h, pb = self.lattice, self.lattice.h, self.problem
         n_up = len(self._up_offsets)     # (a leading part of the offsets)
-        S = pb.source(U) if self.scheme == "positive" else None
+        S = pb.source(U) if self.rows_scheme == "positive" else None
         own = L.owned
         at = 0
 

@@ -225,6 +225,124 @@ class SolverSeries:
         ("n",), default_factory=lambda: np.zeros(0))
 
 
+# -- fcm-mc's ensemble: group `MONTE_CARLO`, in Monte-Carlo files only ----------------------
+# (fcm_petsc.montecarlo; docs/monte-carlo.md).  There the fields are the ensemble means and
+# group `SOLVER` says what the sampling did: no Newton steps, `converged` the stationarity and
+# force-balance checks passed, `reason` how they ended.
+
+#: The group of a Monte-Carlo file's ensemble statistics.
+MONTE_CARLO = "monte_carlo"
+
+
+@dataclass(frozen=True, kw_only=True)
+class MonteCarloAttributes:
+    """The attributes of group `MONTE_CARLO`."""
+    omega: float = _item("float64", "Ω: chain quanta per unit density", required=True)
+    seed: int = _item("int64", "seed; realisation r draws from SeedSequence(seed, "
+                      "spawn_key=(r,))", required=True)
+    realisations: int = _item("int64", "independent realisations in the ensemble",
+                              required=True)
+    burn_in: int = _item("int64", "steps of each realisation before recording")
+    batches: int = _item("int64", "batch means per realisation")
+    batch_steps: int = _item("int64", "steps per batch")
+    standard_error_target: float = _item(
+        "float64", "target relative standard error of σ_zz below the load centre on every "
+        "plane (NaN: a fixed number of realisations)", default=math.nan)
+    standard_error_reached: float = _item(
+        "float64", "the largest relative standard error of σ_zz below the load centre on the "
+        "planes", default=math.nan)
+    spectral_radius: float = _item("float64", "ρ of the linearised mean-field map: a "
+                                   "deviation of the mean decays like ρ^steps")
+    relaxation_steps: float = _item("float64", "−1 / ln ρ (steps)")
+    mean_field_iterations: int = _item("int64", "iterations of the mean-field map to its "
+                                       "fixed point")
+    traction_margin: float = _item(
+        "float64", "smallest mean density the traction surface injects (b − outgoing partner); "
+        "NaN with the inflow surface", default=math.nan)
+    max_loss_probability: float = _item(
+        "float64", "largest probability that a chain splits or merges in a step, at the "
+        "mean-field census (must stay below 1)")
+    stationary: bool = _item("bool", "no realisation's chain count (or traction debt) drifts: "
+                             "every `halves_z` within `halves_z_bound`", required=True)
+    halves_z_bound: float = _item("float64", "the bound on |halves_z| for a family-wise false "
+                                  "alarm rate of 1e-3")
+    ledger_residual: int = _item("int64", "largest |residual| of the integer momentum ledger "
+                                 "over every region of rows 0..j and every realisation: 0 "
+                                 "when force balance holds exactly", required=True)
+    bulk_event_momentum: int = _item("int64", "|momentum| the node events changed off the walls, "
+                                     "all steps and realisations: 0")
+    traction_residual: int = _item("int64", "largest |residual| of the traction surface's count "
+                                   "identity over the realisations: 0")
+    clipped: int = _item("int64", "node checks whose probability exceeded 1 and was clipped "
+                         "(the conditional mean is not exact there)")
+    checks: int = _item("int64", "node checks, all recorded steps and realisations")
+    autocorrelation_steps: float = _item(
+        "float64", "median integrated autocorrelation time of the force on the probe node "
+        "(steps)", default=math.nan)
+    standard_error_ratio: float = _item(
+        "float64", "median over nodes of σ_zz's standard error from the realisation means over "
+        "that from the batch means (about 1 when the batches are independent)",
+        default=math.nan)
+    seconds: float = _item("float64", "wall time of the sampling (s)")
+    realisations_per_second: float = _item("float64", "realisations per second of wall time, "
+                                           "all ranks")
+    steps_per_second: float = _item("float64", "steps per second per rank")
+    force_unit: float = _item("float64", "vertical force on a node per oblique chain, 3 h / 4Ω "
+                              "(stress units × λ)")
+    force_bin_width: int = _item("int64", "oblique chains per bin of `force_counts`")
+    rule: str = _item("string", "the process's rules, in words")
+
+
+@dataclass(frozen=True, kw_only=True)
+class MonteCarloSeries:
+    """The datasets of group `MONTE_CARLO`."""
+    P_se: np.ndarray = _item("float64", "standard error of `P` (batch means)",
+                             ("nz", "nx", model.NDIR), True)
+    stress_se_xx: np.ndarray = _item("float64", "standard error of `stress/xx`", ("nz", "nx"))
+    stress_se_xz: np.ndarray = _item("float64", "standard error of `stress/xz`", ("nz", "nx"))
+    stress_se_zz: np.ndarray = _item("float64", "standard error of `stress/zz`", ("nz", "nx"),
+                                     True)
+    P_mean_field: np.ndarray = _item(
+        "float64", "the mean-field fixed point (the `explicit` scheme's solution) the "
+        "realisations start from", ("nz", "nx", model.NDIR))
+    cut_force: np.ndarray = _item(
+        "float64", "force (x, z) carried down through the cut between rows j and j + 1, per "
+        "unit length, counted chain by chain (exact per realisation)", ("n", 2))
+    cut_force_se: np.ndarray = _item("float64", "standard error of `cut_force`", ("n", 2))
+    batch_stress_zz: np.ndarray = _item(
+        "float64", "σ_zz of every batch of every realisation, in order (for the standard "
+        "errors of derived quantities; empty when too large)", ("n", "nz", "nx"))
+    halves_z: np.ndarray = _item("float64", "stationarity statistic of each realisation's "
+                                 "chain count", ("n",))
+    debt_halves_z: np.ndarray = _item("float64", "the same of the traction debt (NaN without)",
+                                      ("n",))
+    realisation_seconds: np.ndarray = _item("float64", "wall time of each realisation (s)",
+                                            ("n",))
+    plane_depths: np.ndarray = _item("float64", "depths of the force planes' rows (λ)", ("n",))
+    plane_rows: np.ndarray = _item("int64", "rows of the force planes", ("n",))
+    force_counts: np.ndarray = _item(
+        "int64", "per plane and node, how often the node held b·`force_bin_width` ... "
+        "(b + 1)·`force_bin_width` − 1 oblique chains (the last bin: that many or more); the "
+        "node's vertical force is `force_unit` times the count", ("n", "nx", "n"))
+    force_nodes: np.ndarray = _item("int8", "1 where `force_counts` holds a node's histogram "
+                                    "(nodes off the walls)", ("n", "nx"))
+    force_moments: np.ndarray = _item(
+        "float64", "per plane, of the force on a node pooled over its nodes: mean, variance, "
+        "skewness, excess kurtosis", ("n", 4))
+    force_moments_normalised: np.ndarray = _item(
+        "float64", "the same of f / ⟨f⟩, each node's force over its mean", ("n", 4))
+
+
+MONTE_CARLO_ATTRIBUTES = entries(MonteCarloAttributes)
+MONTE_CARLO_DATASETS = tuple(dataclasses.replace(e, name=f"{MONTE_CARLO}/{e.name}")
+                             for e in entries(MonteCarloSeries))
+
+
+def is_monte_carlo(f: h5py.File) -> bool:
+    """True for a Monte-Carlo file (one with group `MONTE_CARLO`)."""
+    return MONTE_CARLO in f
+
+
 ROOT = entries(RootAttributes) + WRITER_ATTRIBUTES
 SOLVER_ATTRIBUTES = entries(SolverAttributes)
 #: Every dataset, by its path from the root.
@@ -358,6 +476,11 @@ def markdown() -> str:
     lines += table("Datasets", DATASETS)
     lines += table("Root attributes", ROOT)
     lines += table(f"Attributes of group `{SOLVER}`", SOLVER_ATTRIBUTES)
+    lines += ["Monte-Carlo files (`fcm-mc`, [monte-carlo.md](monte-carlo.md)) hold the same "
+              "datasets and attributes, the fields being the ensemble means, and a group "
+              f"`{MONTE_CARLO}`:", ""]
+    lines += table(f"Datasets of group `{MONTE_CARLO}`", MONTE_CARLO_DATASETS)
+    lines += table(f"Attributes of group `{MONTE_CARLO}`", MONTE_CARLO_ATTRIBUTES)
     return "\n".join(lines + [MARKDOWN_END]) + "\n"
 
 

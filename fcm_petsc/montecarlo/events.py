@@ -62,28 +62,86 @@ MERGES: dict[int, tuple[Triangle | WithSelf, ...]] = {
 _PAIRS = ((0, 1), (0, 2), (1, 2))
 
 
-def expected_merges(A: np.ndarray, p: float, node_class: int) -> np.ndarray:
+@dataclass(frozen=True)
+class MergeTable:
+    """Every merge of a lattice's node classes as flat indices ``k·n + node`` into a census
+    (6, n): ``tri`` (3, t) the chains of each triangle, ``tri_products`` (3, t) the products
+    of its pairs (0, 1), (0, 2), (1, 2); ``x``, ``y``, ``xy``, ``yy``, ``factor`` (w,) the
+    pair-with-self samplers.  No index appears twice in one array, so a sampler's counts are
+    added with plain fancy indexing."""
+    n: int
+    tri: np.ndarray
+    tri_products: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    xy: np.ndarray
+    yy: np.ndarray
+    factor: np.ndarray
+
+    @classmethod
+    def for_classes(cls, node_class: np.ndarray) -> "MergeTable":
+        """The table of nodes whose classes are ``node_class`` (n,) (other classes: none)."""
+        n = node_class.size
+        tri, prod, ws = [], [], []
+        for c, merges in MERGES.items():
+            nodes = np.flatnonzero(node_class == c)
+            if not nodes.size:
+                continue
+            for m in merges:
+                if isinstance(m, Triangle):
+                    tri.append(np.array(m.kinds)[:, None] * n + nodes)
+                    prod.append(np.array(m.products)[:, None] * n + nodes)
+                else:
+                    ws.append((m.x * n + nodes, m.y * n + nodes, m.xy * n + nodes,
+                               m.yy * n + nodes, np.full(nodes.size, m.factor)))
+        cat = lambda parts, shape: (np.concatenate(parts, axis=-1) if parts
+                                    else np.zeros(shape, dtype=np.int64))
+        w = [cat([p[i] for p in ws], (0,)) for i in range(5)]
+        return cls(n, cat(tri, (3, 0)), cat(prod, (3, 0)), *w[:4], w[4].astype(float))
+
+    @classmethod
+    def of_class(cls, node_class: int, n: int) -> "MergeTable":
+        """The table of ``n`` nodes all of class ``node_class``."""
+        return cls.for_classes(np.full(n, node_class))
+
+
+def expected_merges(A: np.ndarray, p: float, table: MergeTable,
+                    exact: bool = False) -> np.ndarray:
     """``E[L − A − splits | A]`` (6, n): the merges' expected change of the census ``A`` (real
-    counts allowed) at nodes of ``node_class``; a self pair counts ``A_y² / 2`` (the mean-field
-    closure of ``A_y (A_y − 1) / 2``, exact for Poisson counts)."""
-    out = np.zeros_like(A, dtype=float)
-    for m in MERGES[node_class]:
-        if isinstance(m, Triangle):
-            for (a, b), c in zip(_PAIRS, m.products):
-                x, y = m.kinds[a], m.kinds[b]
-                rate = p * A[x] * A[y]
-                out[x] -= rate
-                out[y] -= rate
-                out[c] += rate
-        else:
-            rate = m.factor * p * A[m.x] * A[m.y]
-            out[m.x] -= rate
-            out[m.y] -= rate
-            out[m.xy] += rate
-            self_rate = 0.5 * p * A[m.y] ** 2
-            out[m.y] -= 2.0 * self_rate
-            out[m.yy] += self_rate
-    return out
+    counts allowed); a self pair counts ``A_y² / 2`` (the mean-field closure of ``A_y (A_y −
+    1) / 2``, exact for Poisson counts), or with ``exact`` the integer census's ``A_y (A_y −
+    1) / 2``: then it is the exact conditional mean."""
+    a = np.asarray(A, dtype=float).ravel()
+    out = np.zeros_like(a)
+    t = table
+    for (i, j), c in zip(_PAIRS, range(3)):
+        rate = p * a[t.tri[i]] * a[t.tri[j]]
+        out[t.tri[i]] -= rate
+        out[t.tri[j]] -= rate
+        out[t.tri_products[c]] += rate
+    if t.x.size:
+        rate = t.factor * p * a[t.x] * a[t.y]
+        ay = a[t.y]
+        self_rate = 0.5 * p * ay * (ay - 1.0 if exact else ay)
+        out[t.x] -= rate
+        out[t.y] -= rate + 2.0 * self_rate
+        out[t.xy] += rate
+        out[t.yy] += self_rate
+    return out.reshape(np.shape(A))
+
+
+def merge_usage(A: np.ndarray, p: float, table: MergeTable) -> np.ndarray:
+    """``P(a chain k merges | A)`` (6, n) at counts ``A``."""
+    a = np.asarray(A, dtype=float).ravel()
+    used = np.zeros_like(a)
+    t = table
+    if t.tri.size:
+        N = a[t.tri]
+        used[t.tri] = p * (N.sum(axis=0) - N)
+    if t.x.size:
+        used[t.x] += t.factor * p * a[t.y]
+        used[t.y] += t.factor * p * a[t.x] + p * np.maximum(a[t.y] - 1.0, 0.0)
+    return used.reshape(np.shape(A))
 
 
 def split_rates(A: np.ndarray, h: float) -> np.ndarray:
@@ -91,42 +149,42 @@ def split_rates(A: np.ndarray, h: float) -> np.ndarray:
     return h * (-A + np.roll(A, 1, axis=0) + np.roll(A, -1, axis=0))
 
 
-def node_events(A: np.ndarray, h: float, p: float, node_class: int,
+def node_events(A: np.ndarray, h: float, p: float, table: MergeTable,
                 rng: np.random.Generator) -> tuple[np.ndarray, int]:
-    """The leaving census ``L`` (6, n) of the arrival census ``A`` (6, n, integers) at nodes of
-    ``node_class``, and the number of node checks where a probability had to be clipped."""
+    """The leaving census ``L`` (6, n) of the arrival census ``A`` (6, n, integers), and the
+    number of node checks where a probability had to be clipped."""
     clipped = 0
     if p > 0.0:
-        remain = A.copy()
-        created = np.zeros_like(A)
-        used = np.zeros(A.shape, dtype=float)      # P(a chain k takes part in a merge | A)
-        for m in MERGES[node_class]:
-            if isinstance(m, Triangle):
-                clipped += _triangle(A, m, p, rng, remain, created, used)
-            else:
-                clipped += _with_self(A, m, p, rng, remain, created, used)
+        a = A.ravel()
+        remain = a.copy()
+        created = np.zeros_like(a)
+        used = np.zeros(a.shape, dtype=float)      # P(a chain k takes part in a merge | A)
+        if table.tri.size:
+            clipped += _triangle(a, table, p, rng, remain, created, used)
+        if table.x.size:
+            clipped += _with_self(a, table, p, rng, remain, created, used)
         keep = 1.0 - used
         with np.errstate(divide="ignore", invalid="ignore"):
             q = np.where(keep > 0, h / np.where(keep > 0, keep, 1.0), np.inf)
         bad = (q > 1.0) & (remain > 0)
         clipped += int(np.count_nonzero(bad))
-        q = np.minimum(q, 1.0)
+        q = np.minimum(q, 1.0).reshape(A.shape)
+        remain, created = remain.reshape(A.shape), created.reshape(A.shape)
     else:
         remain, created, q = A, 0, h
     S = rng.binomial(remain, q)
     return remain - S + np.roll(S, 1, axis=0) + np.roll(S, -1, axis=0) + created, clipped
 
 
-def _triangle(A, m: Triangle, p, rng, remain, created, used) -> int:
-    """Merges in one triangle with exact conditional means ``p A_x A_y`` for its three pairs.
+def _triangle(a, t: MergeTable, p, rng, remain, created, used) -> int:
+    """Merges in every triangle with exact conditional means ``p A_x A_y`` for its pairs.
 
     Order the three counts ``N_s <= N_m <= N_l``.  The s-chains merge with m and l by a
     multinomial draw (probabilities ``p N_m``, ``p N_l`` each); of the ``R_m``, ``R_l`` chains
     left, ``Bin(min(R_m, R_l), c R_m R_l / min)`` merge with ``c = p / (1 − 2p N_s + p² N_s
     (N_s − 1))``, which makes ``E[c R_m R_l] = p N_m N_l``.  No chain is used twice.
     """
-    kinds = list(m.kinds)
-    N = A[kinds]
+    N = a[t.tri]
     order = np.argsort(N, axis=0, kind="stable")
     Ns, Nm, Nl = np.take_along_axis(N, order, axis=0)
     pm, pl = p * Nm, p * Nl
@@ -146,24 +204,22 @@ def _triangle(A, m: Triangle, p, rng, remain, created, used) -> int:
     loss_sorted = np.stack([d_sm + d_sl, d_sm + d_ml, d_sl + d_ml])
     loss = np.empty_like(loss_sorted)
     np.put_along_axis(loss, order, loss_sorted, axis=0)
-    for pos, k in enumerate(kinds):
-        remain[k] -= loss[pos]
-        used[k] += p * (N.sum(axis=0) - N[pos])
-    for d, (u, v) in ((d_sm, (s, mid)), (d_sl, (s, l)), (d_ml, (mid, l))):
-        # pair (u, v) of positions: code 0 (0, 1), 1 (0, 2), 2 (1, 2)
-        code = u + v - 1
-        for cc in range(3):
-            created[m.products[cc]] += np.where(code == cc, d, 0)
+    remain[t.tri] -= loss
+    used[t.tri] += p * (N.sum(axis=0) - N)
+    # a pair of positions (u, v) has code u + v - 1: (0, 1) 0, (0, 2) 1, (1, 2) 2
+    codes = ((d_sm, s + mid - 1), (d_sl, s + l - 1), (d_ml, mid + l - 1))
+    for cc in range(3):
+        created[t.tri_products[cc]] += sum(np.where(code == cc, d, 0) for d, code in codes)
     return int(np.count_nonzero(bad))
 
 
-def _with_self(A, m: WithSelf, p, rng, remain, created, used) -> int:
+def _with_self(a, t: MergeTable, p, rng, remain, created, used) -> int:
     """Merges (x, y) with conditional mean ``f p A_x A_y`` and (y, y) with ``p A_y (A_y − 1) /
     2``: the smaller of the x and y chains each merges with one of the other with probability
     ``f p`` times the other's count; of the ``R`` y-chains left, ``Bin(⌊R/2⌋, c R (R − 1) /
     (2⌊R/2⌋))`` pairs merge, with ``c = p A_y (A_y − 1) / E[R (R − 1) | A]``."""
-    f = m.factor
-    Nx, Ny = A[m.x], A[m.y]
+    f = t.factor
+    Nx, Ny = a[t.x], a[t.y]
     x_first = Nx <= Ny
     n = np.where(x_first, Nx, Ny)
     q = f * p * np.where(x_first, Ny, Nx)
@@ -178,37 +234,23 @@ def _with_self(A, m: WithSelf, p, rng, remain, created, used) -> int:
     q_self = np.where(half > 0, c * R * (R - 1.0) / (2.0 * np.maximum(half, 1)), 0.0)
     bad |= q_self > 1.0
     D = rng.binomial(half, np.minimum(q_self, 1.0))
-    remain[m.x] -= d
-    remain[m.y] -= d + 2 * D
-    created[m.xy] += d
-    created[m.yy] += D
-    used[m.x] += f * p * Ny
-    used[m.y] += f * p * Nx + p * np.maximum(Ny - 1.0, 0.0)
+    remain[t.x] -= d
+    remain[t.y] -= d + 2 * D
+    created[t.xy] += d
+    created[t.yy] += D
+    used[t.x] += f * p * Ny
+    used[t.y] += f * p * Nx + p * np.maximum(Ny - 1.0, 0.0)
     return int(np.count_nonzero(bad))
 
 
-def merge_usage(A: np.ndarray, p: float, node_class: int) -> np.ndarray:
-    """``P(a chain k merges | A)`` (6, n) at counts ``A`` of nodes of ``node_class``."""
-    used = np.zeros(A.shape, dtype=float)
-    for m in MERGES[node_class]:
-        if isinstance(m, Triangle):
-            N = A[list(m.kinds)]
-            for pos, k in enumerate(m.kinds):
-                used[k] += p * (N.sum(axis=0) - N[pos])
-        else:
-            used[m.x] += m.factor * p * A[m.y]
-            used[m.y] += m.factor * p * A[m.x] + p * np.maximum(A[m.y] - 1.0, 0.0)
-    return used
-
-
-def expected_leaving(A: np.ndarray, h: float, p: float, node_class: int) -> np.ndarray:
+def expected_leaving(A: np.ndarray, h: float, p: float, table: MergeTable) -> np.ndarray:
     """``E[L | A]`` at real-valued counts ``A`` (6, n) with self pairs closed as ``A²/2``:
     the mean-field node map ``A + h S(A)`` in counts (``docs/monte-carlo.md``)."""
     G = A + split_rates(A, h)
     if p > 0.0:
-        G = G + expected_merges(A, p, node_class)
+        G = G + expected_merges(A, p, table)
     return G
 
 
-__all__ = ["MERGES", "NDIR", "Triangle", "WithSelf", "expected_leaving", "expected_merges",
-           "merge_usage", "node_events", "split_rates"]
+__all__ = ["MERGES", "MergeTable", "NDIR", "Triangle", "WithSelf", "expected_leaving",
+           "expected_merges", "merge_usage", "node_events", "split_rates"]

@@ -69,7 +69,7 @@ class Process:
     inj_flat: np.ndarray                    # flat (k·N + node) Poisson injection sites
     lam_inj: np.ndarray                     # their means Ω b per step
     traction: Traction | None
-    classes: list[tuple[int, np.ndarray]] = field(repr=False)   # (class, nodes), non-empty
+    merges: events.MergeTable = field(repr=False)  # every node's merges (events.MERGES)
     dest: np.ndarray = field(repr=False)    # (6N,) flat destinations, 6N when leaving
 
     @property
@@ -121,18 +121,15 @@ class Process:
                                 omega * b.ravel()[flat])
         sites = np.isin(L.entry, (SURFACE, BOTTOM, SIDE)) & ~surface_sites
         inj_flat = np.flatnonzero(sites.ravel())
-        classes = [(c, np.flatnonzero(L.node_class == c)) for c in events.MERGES]
-        classes = [(c, nodes) for c, nodes in classes if nodes.size]
         return cls(L, problem, float(omega), b, inj_flat, omega * b.ravel()[inj_flat], traction,
-                   classes, L.dest.ravel().copy())
+                   events.MergeTable.for_classes(L.node_class), L.dest.ravel().copy())
 
     # -- the mean --------------------------------------------------------------------------
     def node_map(self, U: np.ndarray) -> np.ndarray:
         """The mean-field node events ``U + h S(U)`` (6, N) in density units (per class)."""
-        G = np.zeros_like(U)
         phi = self.h * self.problem.merge_weight if self.problem.merging else 0.0
-        for c, nodes in self.classes:
-            G[:, nodes] = events.expected_leaving(U[:, nodes], self.h, phi, c)
+        G = events.expected_leaving(U, self.h, phi, self.merges)
+        G[:, self.lattice.node_class == OUTSIDE] = 0.0
         return G
 
     def move(self, G: np.ndarray) -> np.ndarray:
@@ -186,13 +183,37 @@ class Process:
         raise NoStationaryState(f"the mean-field map did not reach its fixed point in "
                                 f"{max_steps} steps (ρ ≈ {rho:.6f})", rho)
 
+    def spectral_radius(self, U: np.ndarray, steps: int = 20000, tol: float = 1e-5,
+                        seed: int = 0) -> float:
+        """ρ of the mean-field map linearised at its fixed point ``U``, by power iteration on
+        a small random perturbation: a deviation of the mean decays like ρ^steps.  Stops when
+        the ratio of successive norms changes by less than ``tol`` over 100 iterations."""
+        rng = np.random.default_rng(seed)
+        L = self.lattice
+        fed = np.isin(L.entry, (INTERIOR, WALL))
+        scale = 1e-6 * max(1.0, float(np.max(np.abs(U))))
+        base = self.mean_map(U)
+        d = np.where(fed, rng.random(U.shape), 0.0)
+        d *= scale / np.linalg.norm(d)
+        ratios: list[float] = []
+        for it in range(steps):
+            nxt = self.mean_map(U + d) - base
+            norm = float(np.linalg.norm(nxt))
+            if norm == 0.0:
+                return 0.0
+            ratios.append(norm / scale)
+            d = nxt * (scale / norm)
+            if it >= 200 and it % 100 == 0:
+                if abs(ratios[-1] - ratios[-101]) <= tol * ratios[-1]:
+                    break
+        # the geometric mean of the last ratios (a complex pair makes them oscillate)
+        last = np.array(ratios[-50:])
+        return float(np.exp(np.mean(np.log(last))))
+
     def loss_probability(self, U: np.ndarray) -> np.ndarray:
         """Probability (6, N) that a chain arriving at a node with the mean census ``Ω U``
         splits or merges in the step: ``h`` + its merge probability.  Must stay ≤ 1."""
-        used = np.zeros_like(U)
-        for c, nodes in self.classes:
-            used[:, nodes] = events.merge_usage(self.omega * U[:, nodes], self.p, c)
-        return self.h + used
+        return self.h + events.merge_usage(self.omega * U, self.p, self.merges)
 
     def traction_margin(self, U: np.ndarray) -> tuple[float, int]:
         """The smallest mean injection density ``b − partners`` over the traction surface's
@@ -233,12 +254,7 @@ class Process:
             inj[t.flat] += quanta - cancel
         inj = inj.reshape(NDIR, N)
         A = state.n + inj
-        L = np.empty_like(A)
-        clipped = 0
-        for c, nodes in self.classes:
-            L[:, nodes], bad = events.node_events(A[:, nodes], self.h, self.p, c, rng)
-            clipped += bad
-        L[:, self.lattice.node_class == OUTSIDE] = 0
+        L, clipped = events.node_events(A, self.h, self.p, self.merges, rng)
         if t is not None:
             state_out = t.partners[0] * L[1, t.node] + t.partners[1] * L[2, t.node]
             charged = state.partners_out

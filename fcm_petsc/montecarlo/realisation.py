@@ -20,6 +20,7 @@ from typing import Callable
 import numpy as np
 
 from ..physics.model import NDIR
+from . import events
 from .lattice import BULK, MOMENTUM, OUTSIDE
 from .process import Process, momentum_rows
 
@@ -29,7 +30,9 @@ class Plan:
     """What every realisation does: ``burn_in`` steps, then ``batches`` batches of
     ``batch_steps`` recorded steps; histograms of the rows ``plane_rows`` in bins of
     ``bin_width`` oblique chains, ``bins`` of them (the last one also counts the overflow);
-    ``probe`` the node whose force series gives the autocorrelation time (-1: none)."""
+    ``probe`` the node whose force series gives the autocorrelation time (-1: none);
+    ``moments``: also sum the exact conditional mean of the merges (for the exact mean
+    equation, :func:`moment_residual`)."""
     seed: int
     burn_in: int
     batches: int
@@ -38,6 +41,7 @@ class Plan:
     bins: int
     bin_width: int
     probe: int = -1
+    moments: bool = False
 
     @property
     def steps(self) -> int:
@@ -72,6 +76,7 @@ class Realisation:
     debt: float
     tau: float
     seconds: float
+    batch_merges: np.ndarray | None = None
 
 
 def realisation_rng(seed: int, index: int) -> np.random.Generator:
@@ -148,6 +153,7 @@ def run_realisation(proc: Process, plan: Plan, index: int, start: np.ndarray,
     total = np.zeros(plan.steps, dtype=np.int64)
     debt = np.zeros(plan.steps, dtype=np.int64)
     probe = np.zeros(plan.steps if plan.probe >= 0 else 0, dtype=np.int64)
+    merges = np.zeros((B, NDIR, N)) if plan.moments else None
     tr = {"quanta": 0, "injected": 0, "charged": 0, "debt_start": 0, "debt_end": 0}
     traction = proc.traction
     clipped = bulk = 0
@@ -178,6 +184,8 @@ def run_realisation(proc: Process, plan: Plan, index: int, start: np.ndarray,
                                    minlength=L.nx * plan.bins).reshape(L.nx, plan.bins)
         if plan.probe >= 0:
             probe[tt] = obl[plan.probe]
+        if merges is not None and proc.p > 0:
+            merges[b] += events.expected_merges(s.A, proc.p, proc.merges, exact=True)
         if traction is not None:
             debt[tt] = state.debt.sum()
             tr["quanta"] += int(s.quanta.sum())
@@ -196,7 +204,7 @@ def run_realisation(proc: Process, plan: Plan, index: int, start: np.ndarray,
         halves_z=halves_z(total), debt_halves_z=halves_z(debt) if traction is not None
         else math.nan, debt=float(debt.mean()) if traction is not None else math.nan,
         tau=batch_means(probe)[2] if probe.size else math.nan,
-        seconds=time.perf_counter() - t0)
+        seconds=time.perf_counter() - t0, batch_merges=merges)
 
 
 def ledger_residual(acc: dict[str, np.ndarray]) -> np.ndarray:
@@ -233,10 +241,40 @@ def halves_z(series: np.ndarray, batches: int = 10) -> float:
     """Stationarity statistic of a series: (mean of its second half − mean of its first) over
     √2 × the first half's batch-means standard error.  About N(0, 1) (Student's t with
     ``batches − 1`` degrees of freedom) for a stationary series; a drift makes it grow like
-    √T, and growth makes it huge since the first half's spread is the reference."""
+    √T, and growth makes it huge since the first half's spread is the reference (the second
+    half's when the first is constant, as a traction debt that is mostly zero)."""
     x = np.asarray(series, dtype=float)
     a, b = x[: x.size // 2], x[x.size // 2:]
     _, se, _ = batch_means(a, batches)
+    if not se > 0:          # a series constant in its first half (a debt mostly zero)
+        _, se, _ = batch_means(b, batches)
     if not se > 0:
-        return 0.0 if np.array_equal(a.mean(), b.mean()) else math.inf
+        return 0.0 if a.mean() == b.mean() else math.inf
     return float((b.mean() - a.mean()) / (math.sqrt(2.0) * se))
+
+
+def moment_residual(proc: Process, r: Realisation, plan: Plan) -> np.ndarray:
+    """The exact mean equation of the process evaluated batch by batch on a realisation
+    recorded with ``plan.moments`` (B, 6, N), in density units:
+
+        A − [B + Move(A + h S_split(A) + M)],
+
+    ``A`` the batch mean of the arrival census, ``M`` that of the merges' exact conditional
+    mean (second moments of the census, no closure); at a traction surface the injection is
+    ``b`` less the batch mean of the partners leaving.  Its expectation is zero up to clipped
+    events and the batch's two ends (a shift of one step: O(1 / batch_steps))."""
+    om, T = proc.omega, plan.batch_steps
+    out = np.empty(r.batch_sums.shape)
+    t = proc.traction
+    inj = np.zeros(proc.b.size)
+    inj[proc.inj_flat] = proc.b.ravel()[proc.inj_flat]
+    for b in range(r.batch_sums.shape[0]):
+        A = r.batch_sums[b] / (T * om)
+        G = A + events.split_rates(A, proc.h) + r.batch_merges[b] / (T * om)
+        G[:, proc.lattice.node_class == OUTSIDE] = 0.0
+        X = proc.move(G) + inj.reshape(A.shape)
+        if t is not None:
+            owed = t.partners[0] * G[1, t.node] + t.partners[1] * G[2, t.node]
+            X.ravel()[t.flat] += proc.b.ravel()[t.flat] - owed
+        out[b] = A - X
+    return out

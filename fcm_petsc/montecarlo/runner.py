@@ -162,9 +162,13 @@ def run(scene: Scene | str | os.PathLike, output_file: str | os.PathLike | None 
     log(f"fcm-mc {__version__}: {scene.source}: {nz} x {nx} lattice, spacing "
         f"{lattice.h:g}, Ω = {mc.omega:g}, {comm.size} rank(s)")
     try:
-        U, rho, iterations = proc.mean_field()
+        U, _, iterations = proc.mean_field()
     except NoStationaryState as exc:
         raise NoStationaryStateError(_no_stationary_state(scene, str(exc))) from None
+    rho = proc.spectral_radius(U)
+    if rho >= 1.0:
+        raise NoStationaryStateError(_no_stationary_state(
+            scene, f"the mean-field fixed point is unstable (ρ = {rho:.6f})"))
     loss = proc.loss_probability(U)
     worst = int(np.argmax(np.where(lattice.active, loss.max(axis=0), -1)))
     if loss[:, worst].max() > 1.0:

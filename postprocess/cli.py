@@ -58,6 +58,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         outs = [read_output(path) for path in args.files]
         args.out.mkdir(parents=True, exist_ok=True)
         summary = _analyse(outs, _labels(args.files), args.depths, args.distances, args.out)
+        # Monte-Carlo files (fcm-mc): error bands, force distributions, against the continuum
+        from .montecarlo import analyse as monte_carlo
+        summary["monte_carlo"] = monte_carlo(outs, _labels(args.files), args.depths, args.out,
+                                             summary["figures"])
         (args.out / SUMMARY).write_text(json.dumps(plain(summary, strict_json=True), indent=1) + "\n")
     except (OutputFileError, OSError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)

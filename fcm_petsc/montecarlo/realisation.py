@@ -201,7 +201,8 @@ def run_realisation(proc: Process, plan: Plan, index: int, start: np.ndarray,
         traction=(tr["injected"] + tr["charged"] - (tr["debt_end"] - tr["debt_start"])
                   - tr["quanta"]) if traction is not None else 0,
         clipped=clipped, checks=NDIR * int(L.active.sum()) * plan.steps,
-        halves_z=halves_z(total), debt_halves_z=halves_z(debt) if traction is not None
+        halves_z=halves_z(total, T),
+        debt_halves_z=halves_z(debt, T) if traction is not None
         else math.nan, debt=float(debt.mean()) if traction is not None else math.nan,
         tau=batch_means(probe)[2] if probe.size else math.nan,
         seconds=time.perf_counter() - t0, batch_merges=merges)
@@ -237,44 +238,24 @@ def batch_means(series: np.ndarray, batches: int = 20) -> tuple[float, float, fl
     return float(x.mean()), float(se), float(tau)
 
 
-def halves_z(series: np.ndarray, batches: int = 10) -> float:
+def halves_z(series: np.ndarray, batch: int) -> float:
     """Stationarity statistic of a series: (mean of its second half − mean of its first) over
-    √2 × the first half's batch-means standard error.  About N(0, 1) (Student's t with
-    ``batches − 1`` degrees of freedom) for a stationary series; a drift makes it grow like
+    √2 × the first half's batch-means standard error, batches of ``batch`` steps (at least
+    two relaxation times: their means are close to independent).  Student's t with
+    :func:`halves_dof` degrees of freedom for a stationary series; a drift makes it grow like
     √T, and growth makes it huge since the first half's spread is the reference (the second
     half's when the first is constant, as a traction debt that is mostly zero)."""
     x = np.asarray(series, dtype=float)
     a, b = x[: x.size // 2], x[x.size // 2:]
-    _, se, _ = batch_means(a, batches)
+    n = max(2, a.size // max(batch, 1))
+    _, se, _ = batch_means(a, n)
     if not se > 0:          # a series constant in its first half (a debt mostly zero)
-        _, se, _ = batch_means(b, batches)
+        _, se, _ = batch_means(b, n)
     if not se > 0:
         return 0.0 if a.mean() == b.mean() else math.inf
     return float((b.mean() - a.mean()) / (math.sqrt(2.0) * se))
 
 
-def moment_residual(proc: Process, r: Realisation, plan: Plan) -> np.ndarray:
-    """The exact mean equation of the process evaluated batch by batch on a realisation
-    recorded with ``plan.moments`` (B, 6, N), in density units:
-
-        A − [B + Move(A + h S_split(A) + M)],
-
-    ``A`` the batch mean of the arrival census, ``M`` that of the merges' exact conditional
-    mean (second moments of the census, no closure); at a traction surface the injection is
-    ``b`` less the batch mean of the partners leaving.  Its expectation is zero up to clipped
-    events and the batch's two ends (a shift of one step: O(1 / batch_steps))."""
-    om, T = proc.omega, plan.batch_steps
-    out = np.empty(r.batch_sums.shape)
-    t = proc.traction
-    inj = np.zeros(proc.b.size)
-    inj[proc.inj_flat] = proc.b.ravel()[proc.inj_flat]
-    for b in range(r.batch_sums.shape[0]):
-        A = r.batch_sums[b] / (T * om)
-        G = A + events.split_rates(A, proc.h) + r.batch_merges[b] / (T * om)
-        G[:, proc.lattice.node_class == OUTSIDE] = 0.0
-        X = proc.move(G) + inj.reshape(A.shape)
-        if t is not None:
-            owed = t.partners[0] * G[1, t.node] + t.partners[1] * G[2, t.node]
-            X.ravel()[t.flat] += proc.b.ravel()[t.flat] - owed
-        out[b] = A - X
-    return out
+def halves_dof(steps: int, batch: int) -> int:
+    """Degrees of freedom of :func:`halves_z` for a series of ``steps``."""
+    return max(2, (steps // 2) // max(batch, 1)) - 1

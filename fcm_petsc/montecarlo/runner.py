@@ -32,7 +32,7 @@ from . import output
 from .ensemble import Ensemble, run_ensemble
 from .lattice import MonteCarloLattice
 from .process import NoStationaryState, Process, stability_limit
-from .realisation import Plan
+from .realisation import Plan, halves_dof
 from .stats import histogram_moments, sidak_bound
 
 #: Burn-in and batch length of ``steps = burn_in = "auto"``, in relaxation times −1/ln ρ of
@@ -319,7 +319,7 @@ def _write(path: Path, scene: Scene, proc: Process, plan: Plan, U: np.ndarray, r
     halves = np.array([r["halves_z"] for r in reals])
     debt_z = np.array([r["debt_halves_z"] for r in reals])
     tests = R * (2 if proc.traction is not None else 1)
-    bound = sidak_bound(tests, 9, STATIONARITY_ALPHA)
+    bound = sidak_bound(tests, halves_dof(plan.steps, plan.batch_steps), STATIONARITY_ALPHA)
     worst = float(np.nanmax(np.abs(np.concatenate([halves, debt_z]))))
     stationary = bool(worst <= bound)
     ledger = max(r["ledger"] for r in reals)

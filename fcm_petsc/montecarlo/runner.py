@@ -163,12 +163,12 @@ def run(scene: Scene | str | os.PathLike, output_file: str | os.PathLike | None 
         f"{lattice.h:g}, Ω = {mc.omega:g}, {comm.size} rank(s)")
     try:
         U, _, iterations = proc.mean_field()
+        rho = proc.spectral_radius(U)
+        if rho >= 1.0:
+            raise NoStationaryState(f"the mean-field fixed point is unstable (ρ = {rho:.6f})",
+                                    rho)
     except NoStationaryState as exc:
-        raise NoStationaryStateError(_no_stationary_state(scene, str(exc))) from None
-    rho = proc.spectral_radius(U)
-    if rho >= 1.0:
-        raise NoStationaryStateError(_no_stationary_state(
-            scene, f"the mean-field fixed point is unstable (ρ = {rho:.6f})"))
+        raise _no_stationary_state(scene, str(exc)) from None
     loss = proc.loss_probability(U)
     worst = int(np.argmax(np.where(lattice.active, loss.max(axis=0), -1)))
     if loss[:, worst].max() > 1.0:
@@ -227,13 +227,20 @@ def _check_injections(scene: Scene, proc: Process) -> None:
             "injects: use a load closer to the normal, or the traction surface")
 
 
-def _no_stationary_state(scene: Scene, why: str) -> str:
+def _no_stationary_state(scene: Scene, why: str) -> FcmError:
+    """Why the mean grows: splitting without a stressed background multiplies chains (no
+    stationary state, exit 3); about a stressed background the explicit scheme is unstable at
+    this spacing under the load's loss rates (exit 2: a smaller spacing)."""
     m = scene.model
-    hint = ("splitting alone multiplies chains, and a box more than about two mean free "
-            "paths wide and deep keeps more than it loses: use a smaller box, merging, or a "
-            "background" if not m.merging or not any(m.background)
-            else "the explicit scheme's mean is unstable here: use a smaller spacing")
-    return f"{scene.source}: no stationary state: {why} ({hint}); nothing written"
+    if not m.merging or not any(m.background):
+        return NoStationaryStateError(
+            f"{scene.source}: no stationary state: {why} (splitting alone multiplies chains, "
+            "and a box more than about two mean free paths wide and deep keeps more than it "
+            "loses: use a smaller box, merging, or a background); nothing written")
+    return MonteCarloInputError(
+        f"{scene.source}: [domain] spacing = {scene.domain.spacing!r}: {why}: the explicit "
+        "scheme the chains' mean follows is unstable at this spacing under the load's loss "
+        "rates: use a smaller spacing")
 
 
 def _plan(scene: Scene, proc: Process, U: np.ndarray, tau: float) -> Plan:

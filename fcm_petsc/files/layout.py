@@ -262,8 +262,13 @@ class MonteCarloAttributes:
     max_loss_probability: float = _item(
         "float64", "largest probability that a chain splits or merges in a step, at the "
         "mean-field census (must stay below 1)")
-    stationary: bool = _item("bool", "no realisation's chain count (or traction debt) drifts: "
-                             "every `halves_z` within `halves_z_bound`", required=True)
+    traction_shortfall: float = _item(
+        "float64", "largest share, over the realisations, of the prescribed traction force the "
+        "surface did not transmit (the debt's growth over the load quanta); 0 with the inflow "
+        "surface", default=0.0)
+    stationary: bool = _item("bool", "no realisation's chain count drifts (every `halves_z` "
+                             "within `halves_z_bound`) and no traction debt grows "
+                             "(`traction_shortfall` at most 1 %)", required=True)
     halves_z_bound: float = _item("float64", "the bound on |halves_z| for a family-wise false "
                                   "alarm rate of 1e-3")
     ledger_residual: int = _item("int64", "largest |residual| of the integer momentum ledger "
@@ -314,8 +319,8 @@ class MonteCarloSeries:
         "errors of derived quantities; empty when too large)", ("n", "nz", "nx"))
     halves_z: np.ndarray = _item("float64", "stationarity statistic of each realisation's "
                                  "chain count", ("n",))
-    debt_halves_z: np.ndarray = _item("float64", "the same of the traction debt (NaN without)",
-                                      ("n",))
+    debt_halves_z: np.ndarray = _item("float64", "the same of the traction debt, for "
+                                      "information (NaN without)", ("n",))
     realisation_seconds: np.ndarray = _item("float64", "wall time of each realisation (s)",
                                             ("n",))
     plane_depths: np.ndarray = _item("float64", "depths of the force planes' rows (λ)", ("n",))

@@ -114,6 +114,7 @@ class Ensemble:
             "traction": int(r.traction), "bulk_events": int(r.bulk_events),
             "clipped": int(r.clipped), "checks": int(r.checks), "halves_z": r.halves_z,
             "debt_halves_z": r.debt_halves_z, "debt": r.debt, "tau": r.tau,
+            "shortfall": r.shortfall,
             "seconds": r.seconds})
 
     # -- results ---------------------------------------------------------------------------

@@ -60,7 +60,9 @@ class Realisation:
     node events changed at nodes off the walls (all must be 0); ``clipped`` of ``checks``
     node checks; ``halves_z`` (float) the stationarity statistic of the chain count, and of
     the traction debt (NaN without); ``debt`` the mean total debt; ``tau`` the integrated
-    autocorrelation time of the probe node's force (steps); ``seconds`` the wall time.
+    autocorrelation time of the probe node's force (steps); ``seconds`` the wall time;
+    ``shortfall`` the traction debt's growth over the recorded window over the load quanta
+    drawn: the share of the prescribed force the surface did not transmit.
     """
     index: int
     batch_sums: np.ndarray
@@ -77,6 +79,7 @@ class Realisation:
     tau: float
     seconds: float
     batch_merges: np.ndarray | None = None
+    shortfall: float = 0.0
 
 
 def realisation_rng(seed: int, index: int) -> np.random.Generator:
@@ -205,7 +208,9 @@ def run_realisation(proc: Process, plan: Plan, index: int, start: np.ndarray,
         debt_halves_z=halves_z(debt, T) if traction is not None
         else math.nan, debt=float(debt.mean()) if traction is not None else math.nan,
         tau=batch_means(probe)[2] if probe.size else math.nan,
-        seconds=time.perf_counter() - t0, batch_merges=merges)
+        seconds=time.perf_counter() - t0, batch_merges=merges,
+        shortfall=((tr["debt_end"] - tr["debt_start"]) / tr["quanta"]
+                   if traction is not None and tr["quanta"] else 0.0))
 
 
 def ledger_residual(acc: dict[str, np.ndarray]) -> np.ndarray:

@@ -44,6 +44,11 @@ MAX_BINS = 4000
 MAX_BATCH_VALUES = 2 ** 24
 #: Family-wise false alarm rate of the stationarity check.
 STATIONARITY_ALPHA = 1e-3
+#: Largest share of the prescribed traction force the surface may leave untransmitted over
+#: a realisation's recorded steps (the debt's growth over the load quanta): a debt that grows
+#: means the incoming density is not positive after all.  (A stationary debt has rare large
+#: excursions, so a t statistic on it alarms falsely; its growth against the load does not.)
+MAX_SHORTFALL = 0.01
 #: Realisations between two looks at a standard-error target (rank-count independent).
 TARGET_STEP = 4
 
@@ -325,10 +330,10 @@ def _write(path: Path, scene: Scene, proc: Process, plan: Plan, U: np.ndarray, r
     R = len(reals)
     halves = np.array([r["halves_z"] for r in reals])
     debt_z = np.array([r["debt_halves_z"] for r in reals])
-    tests = R * (2 if proc.traction is not None else 1)
-    bound = sidak_bound(tests, halves_dof(plan.steps, plan.batch_steps), STATIONARITY_ALPHA)
-    worst = float(np.nanmax(np.abs(np.concatenate([halves, debt_z]))))
-    stationary = bool(worst <= bound)
+    bound = sidak_bound(R, halves_dof(plan.steps, plan.batch_steps), STATIONARITY_ALPHA)
+    worst = float(np.max(np.abs(halves)))
+    shortfall = max(r["shortfall"] for r in reals)
+    stationary = bool(worst <= bound and shortfall <= MAX_SHORTFALL)
     ledger = max(r["ledger"] for r in reals)
     traction = max(abs(r["traction"]) for r in reals)
     bulk = ens.total("bulk_events")
@@ -367,6 +372,7 @@ def _write(path: Path, scene: Scene, proc: Process, plan: Plan, U: np.ndarray, r
         mean_field_iterations=iterations,
         traction_margin=margin if math.isfinite(margin) else math.nan,
         max_loss_probability=float(np.max(np.where(L.active, loss, 0.0))),
+        traction_shortfall=shortfall,
         stationary=stationary, halves_z_bound=bound, ledger_residual=ledger,
         bulk_event_momentum=bulk, traction_residual=traction, clipped=clipped, checks=checks,
         autocorrelation_steps=float(np.median(taus)) if taus else math.nan,
@@ -430,8 +436,10 @@ def _write(path: Path, scene: Scene, proc: Process, plan: Plan, U: np.ndarray, r
     status = EXIT_OK
     if not stationary:
         status = EXIT_UNPHYSICAL
-        sys.stderr.write(f"fcm-mc: error: {scene.source}: no stationary state: a realisation's "
-                         f"chain count drifts (|halves_z| {worst:.3g} > {bound:.3g}); kept "
+        why = (f"a realisation's chain count drifts (|halves_z| {worst:.3g} > {bound:.3g})"
+               if worst > bound else f"the traction debt grows ({shortfall:.2%} of the "
+               "prescribed force not transmitted)")
+        sys.stderr.write(f"fcm-mc: error: {scene.source}: no stationary state: {why}; kept "
                          f"{path} with stationary = false\n")
         sys.stderr.flush()
     return attrs, status

@@ -145,7 +145,7 @@ def test_the_table_reads_back_and_the_docs_list_its_keys():
     mc = scene.monte_carlo
     assert (mc.realisations, mc.seed, mc.batches, mc.steps, mc.burn_in) == (8, 0, 10, "auto",
                                                                             "auto")
-    assert mc.planes == tuple(round(f * (6 - 1) * 0.2 * math.sqrt(3) / 2, 6)
+    assert mc.planes == tuple(round(f * (7 - 1) * 0.2 * math.sqrt(3) / 2, 6)
                               for f in (0.25, 0.5, 0.75))
     target = parse_scene(SMALL + "\n[monte_carlo]\nomega = 2\nstandard_error = 0.05\n")
     assert target.monte_carlo.realisations == 256

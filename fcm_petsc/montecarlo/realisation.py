@@ -264,3 +264,30 @@ def halves_z(series: np.ndarray, batch: int) -> float:
 def halves_dof(steps: int, batch: int) -> int:
     """Degrees of freedom of :func:`halves_z` for a series of ``steps``."""
     return max(2, (steps // 2) // max(batch, 1)) - 1
+
+
+def moment_residual(proc: Process, r: Realisation, plan: Plan) -> np.ndarray:
+    """The exact mean equation of the process evaluated batch by batch on a realisation
+    recorded with ``plan.moments`` (B, 6, N), in density units:
+
+        A − [B + Move(A + h S_split(A) + M)],
+
+    ``A`` the batch mean of the arrival census, ``M`` that of the merges' exact conditional
+    mean (second moments of the census, no closure); at a traction surface the injection is
+    ``b`` less the batch mean of the partners leaving.  Its expectation is zero up to clipped
+    events and the batch's two ends (a shift of one step: O(1 / batch_steps))."""
+    om, T = proc.omega, plan.batch_steps
+    out = np.empty(r.batch_sums.shape)
+    t = proc.traction
+    inj = np.zeros(proc.b.size)
+    inj[proc.inj_flat] = proc.b.ravel()[proc.inj_flat]
+    for b in range(r.batch_sums.shape[0]):
+        A = r.batch_sums[b] / (T * om)
+        G = A + events.split_rates(A, proc.h) + r.batch_merges[b] / (T * om)
+        G[:, proc.lattice.node_class == OUTSIDE] = 0.0
+        X = proc.move(G) + inj.reshape(A.shape)
+        if t is not None:
+            owed = t.partners[0] * G[1, t.node] + t.partners[1] * G[2, t.node]
+            X.ravel()[t.flat] += proc.b.ravel()[t.flat] - owed
+        out[b] = A - X
+    return out

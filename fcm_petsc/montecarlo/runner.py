@@ -200,12 +200,16 @@ def run(scene: Scene | str | os.PathLike, output_file: str | os.PathLike | None 
     t0 = time.perf_counter()
     ens = run_ensemble(proc, plan, U, reference, _schedule(scene, lattice), comm, log, keep)
     seconds = time.perf_counter() - t0
-    status = EXIT_OK
-    attrs = None
+    status, attrs, error = EXIT_OK, None, None
     if comm.rank == 0:
-        attrs, status = _write(path, scene, proc, plan, U, rho, iterations, margin, loss, ens,
-                               seconds, setup_seconds, comm.size, log)
-    status = comm.bcast(status, root=0)
+        try:
+            attrs, status = _write(path, scene, proc, plan, U, rho, iterations, margin, loss,
+                                   ens, seconds, setup_seconds, comm.size, log)
+        except FcmError as exc:          # (the other ranks must hear of it, not wait)
+            error = exc
+    status, error = comm.bcast((status, error), root=0)
+    if error is not None:
+        raise error
     return MonteCarloResult(scene, path, ens, attrs, status)
 
 

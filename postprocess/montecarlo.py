@@ -25,7 +25,7 @@ from matplotlib.figure import Figure
 from fcm_petsc.chains.geometry import ROW_FACTOR, lattice_interpolate
 from fcm_petsc.files.layout import MONTE_CARLO, plain
 
-from .figures import DPI, FIGSIZE, _save, _small
+from .figures import DPI, FIGSIZE, _save
 from .output_file import OutputFile, OutputFileError, read_output
 from .planes import SAMPLES_PER_SPACING, horizontal_response
 from .profile_shape import profile_stats

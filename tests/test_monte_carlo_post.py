@@ -8,7 +8,6 @@ import math
 import subprocess
 import sys
 
-import h5py
 import numpy as np
 import pytest
 from mpi4py import MPI

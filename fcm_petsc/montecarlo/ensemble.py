@@ -17,9 +17,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..chains.geometry import ROW_FACTOR
 from ..physics import model
-from ..physics.model import NDIR
 from .process import Process
 from .realisation import Plan, Realisation, run_realisation
 
@@ -235,9 +233,4 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def plane_depths(rows: tuple[int, ...], h: float) -> np.ndarray:
-    """Depths (λ) of lattice rows."""
-    return np.asarray(rows, dtype=float) * h * ROW_FACTOR
-
-
-__all__ = ["COMPONENTS", "Ensemble", "NDIR", "cut_force_units", "plane_depths", "run_ensemble"]
+__all__ = ["COMPONENTS", "Ensemble", "cut_force_units", "run_ensemble"]

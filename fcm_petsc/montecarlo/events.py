@@ -26,7 +26,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..physics.model import NDIR
 from .lattice import BOTTOM_LEFT, BOTTOM_RIGHT, BOTTOM_ROW, BULK, LEFT_WALL, RIGHT_WALL
 
 
@@ -252,5 +251,5 @@ def expected_leaving(A: np.ndarray, h: float, p: float, table: MergeTable) -> np
     return G
 
 
-__all__ = ["MERGES", "MergeTable", "NDIR", "Triangle", "WithSelf", "expected_leaving",
+__all__ = ["MERGES", "MergeTable", "Triangle", "WithSelf", "expected_leaving",
            "expected_merges", "merge_usage", "node_events", "split_rates"]

@@ -8,7 +8,6 @@ fields are the ensemble means, group ``solver`` records what the sampling did an
 """
 from __future__ import annotations
 
-import dataclasses
 import json
 import os
 from pathlib import Path
@@ -79,4 +78,4 @@ def _atomic_text(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-__all__ = ["RUN_RECORD", "write", "dataclasses"]
+__all__ = ["RUN_RECORD", "write"]

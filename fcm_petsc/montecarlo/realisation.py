@@ -119,7 +119,8 @@ class _Ledger:
         return values.reshape(self.nz, self.nx, 2).sum(axis=1)
 
     def step(self, s, acc: dict[str, np.ndarray], lattice) -> int:
-        """Book one step ``s`` into ``acc``; returns |momentum| changed by bulk node events."""
+        """Book one step ``s`` into ``acc``; returns the |momentum| the node events changed off
+        the walls (0) and the momentum (nz − 1, 2) crossing each cut downward."""
         acc["injected"] += momentum_rows(s.injected, lattice)
         events = (s.L - s.A).T @ MOMENTUM                          # (N, 2)
         acc["wall"] += self.rows(np.where(self.wall_nodes[:, None], events, 0))

@@ -137,11 +137,12 @@ _FRAME = re.compile(r"\S+\(\) at \S+:\d+$")   # "KSPSetUp() at ./src/.../itfunc.
 
 
 def error_classes() -> list[type[FcmError]]:
-    """Every error class with an exit status, in the order of this module."""
+    """Every error class of this module with an exit status, in the order of this module
+    (fcm-mc's own, defined with it, are in docs/monte-carlo.md)."""
     found, todo = [], [FcmError]
     while todo:
         subclasses = todo.pop(0).__subclasses__()
-        found += subclasses
+        found += [c for c in subclasses if c.__module__ == __name__]
         todo += subclasses
     return found
 

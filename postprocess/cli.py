@@ -4,8 +4,10 @@ For every file with loads: responses on horizontal planes at the depths (width a
 Flamant's beside it) and, for a single tilted load, on planes normal to the force at the distances;
 the force balance of every row.  Across files: superposition (a joint run, its single-load runs and
 optionally a run without loads), the base of layers of increasing depth, and the change between a
-domain and one twice as deep and wide; with ``--constitutive`` the large-scale relation fitted in
-windows (``postprocess.constitutive``).  Writes PNG figures and summary.json into DIR and prints a
+domain and one twice as deep and wide.  Monte-Carlo files (fcm-mc) also get error bands, widths
+with standard errors, force distributions and their difference from a continuum file of the same
+scene (``postprocess.montecarlo``); with ``--constitutive`` every file gets the large-scale
+relation fitted in windows (``postprocess.constitutive``).  Writes PNG figures and summary.json into DIR and prints a
 short table.  Bad input: one line on stderr, exit status 2.
 
 Without ``--depths`` the planes are those the domain rule trusts (:mod:`.box`).  Every column,
@@ -25,7 +27,7 @@ import numpy as np
 
 from fcm_petsc.files.layout import plain
 
-from . import box, constitutive, reference
+from . import box, constitutive, montecarlo, reference
 from .comparisons import WidthSeries, domain_size_change, layer_bases, superposition, width_series
 from .figures import describe_box, describe_loads, response_figure, superposition_figure
 from .force_balance import ForceBalance, force_balance
@@ -71,6 +73,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         args.out.mkdir(parents=True, exist_ok=True)
         summary = _analyse(outs, _labels(args.files), args.depths, args.distances, args.out,
                            args.tolerance)
+        # Monte-Carlo files (fcm-mc): error bands, force distributions, against the continuum
+        summary["monte_carlo"] = montecarlo.analyse(outs, _labels(args.files), args.depths,
+                                                    args.out, summary["figures"])
         if args.constitutive:
             summary["constitutive"] = constitutive.post(outs, _labels(args.files), args.out,
                                                         summary["figures"])

@@ -79,6 +79,14 @@ FIGURES = [
      "their difference below"),
     ("layers_LABEL.png", "a layers group (LABEL its shallowest file)",
      "the response at the base of each layer against x − x₀, insets as above against H"),
+    ("LABEL_bands.png", "a Monte-Carlo file with loads",
+     "the mean response on each plane with its band of ± 2 standard errors, a continuum "
+     "file of the same scene dashed"),
+    ("LABEL_forces.png", "a Monte-Carlo file with force planes",
+     "P(v), v = f/⟨f⟩ the vertical force on a node over its mean, on each force plane, log "
+     "scale, with the q-model's 4 v e^(−2v)"),
+    ("LABEL_constitutive.png", "--constitutive, a file with loads",
+     "the large-scale relation's fit in squares tiling the domain: its residual and ν"),
 ]
 
 #: The keys of summary.json: (path, meaning).  ``<label>`` is a file's label (its name without
@@ -143,6 +151,7 @@ SUMMARY_KEYS = [
     ("domain_size[].changes[].relative_max", "max|a − b| / max|b|"),
     ("domain_size[].changes[].max_difference", "max|a − b|, stress units"),
     ("figures", "the PNG files written, names relative to --out"),
+    ("monte_carlo", "the Monte-Carlo files among them (table below; {} without them)"),
     ("<series>.levels", "the planes: z, d or H (λ), as the table's first column"),
     ("<series>.box_error", "the domain rule's box error at each plane (null: no estimate; "
      "the base of a layer for layers)"),
@@ -216,7 +225,51 @@ CONSTITUTIVE_KEYS = [
 CONSTITUTIVE_OPAQUE = ("<check>.laws", "<check>.windows[].local")
 
 #: Keys whose contents are the file's own (documented in docs/output.md), not fcm-post's.
-OPAQUE = ("files.<label>.solver", "files.<label>.provenance")
+OPAQUE = ("files.<label>.solver", "files.<label>.provenance", "monte_carlo")
+
+#: The section ``monte_carlo`` of summary.json, for files written by fcm-mc (path, meaning).
+MONTE_CARLO_KEYS = [
+    ("monte_carlo.files", "one entry per Monte-Carlo file, by label"),
+    ("monte_carlo.files.<label>.attributes", "the file's group `monte_carlo`, attribute by "
+     "attribute (docs/output.md)"),
+    ("monte_carlo.files.<label>.widths", "one entry per plane (files with loads; --depths, "
+     "else 0.2 to 0.7 of the depth)"),
+    ("monte_carlo.files.<label>.widths[].depth", "z, λ"),
+    ("monte_carlo.files.<label>.widths[].fwhm", "w½ of the mean response, λ"),
+    ("monte_carlo.files.<label>.widths[].fwhm_se", "its standard error, a jackknife over the "
+     "batch means, λ"),
+    ("monte_carlo.files.<label>.force_distributions", "one entry per force plane: the vertical "
+     "force on a node, v = f/⟨f⟩"),
+    ("monte_carlo.files.<label>.force_distributions[].depth", "the plane's row depth, λ"),
+    ("monte_carlo.files.<label>.force_distributions[].mean_count", "the mean number of "
+     "oblique chains on a node"),
+    ("monte_carlo.files.<label>.force_distributions[].variance", "var v"),
+    ("monte_carlo.files.<label>.force_distributions[].skewness", "the skewness of v"),
+    ("monte_carlo.files.<label>.force_distributions[].tail2", "P(v > 2)"),
+    ("monte_carlo.files.<label>.force_distributions[].tail3", "P(v > 3)"),
+    ("monte_carlo.files.<label>.force_distributions[].poisson_tail2", "P(v > 2) for Poisson "
+     "chain counts of the same means"),
+    ("monte_carlo.files.<label>.force_distributions[].poisson_tail3", "P(v > 3) for them"),
+    ("monte_carlo.comparisons", "one entry per Monte-Carlo file and continuum file of the same "
+     "scene (domain but the spacing, model, loads): z = (σ_zz,MC − σ_zz) / SE node by node"),
+    ("monte_carlo.comparisons[].monte_carlo", "the Monte-Carlo file's label"),
+    ("monte_carlo.comparisons[].continuum", "the continuum file's label"),
+    ("monte_carlo.comparisons[].omega", "Ω of the Monte-Carlo file"),
+    ("monte_carlo.comparisons[].spacing", "its spacing, λ"),
+    ("monte_carlo.comparisons[].continuum_spacing", "the continuum file's (interpolated onto "
+     "the Monte-Carlo lattice where it differs), λ"),
+    ("monte_carlo.comparisons[].max_z", "max |z| over the nodes with a standard error"),
+    ("monte_carlo.comparisons[].rms_z", "the rms of z"),
+    ("monte_carlo.comparisons[].chi2_dof", "mean z²"),
+    ("monte_carlo.comparisons[].beyond_2", "the fraction of nodes with |z| > 2 (4.6 % for "
+     "independent normal z)"),
+    ("monte_carlo.comparisons[].bias", "the box mean of the σ_zz difference"),
+    ("monte_carlo.comparisons[].bias_se", "its standard error (from the batches)"),
+    ("monte_carlo.comparisons[].distance", "the rms density difference debiased by the "
+     "standard errors, √mean((P − P_c)² − SE²)"),
+]
+#: Keys of the Monte-Carlo section whose contents are the file's own.
+MONTE_CARLO_OPAQUE = ("monte_carlo.files.<label>.attributes",)
 #: Objects of the summary that are a <series>, by path.
 SERIES_AT = ("files.<label>.depth_planes", "files.<label>.force_planes", "layers[]")
 
@@ -314,6 +367,16 @@ def markdown() -> str:
         "`<stats>`, `<fit>` the objects described at the end of the table.",
         "",
         *table(("key", "meaning"), [(f"`{k}`", m) for k, m in SUMMARY_KEYS]),
+        "## Monte-Carlo files",
+        "",
+        "Files written by fcm-mc ([monte-carlo.md](monte-carlo.md)) hold ensemble means and are",
+        "analysed as every other file; fcm-post also prints their statistics, the width at",
+        "half maximum with its standard error on each plane, the force distributions of their",
+        "force planes and, against every continuum file of the same scene given with them,",
+        "the difference in standard errors. It draws `LABEL_bands.png` and `LABEL_forces.png`",
+        "and writes the section `monte_carlo` of summary.json:",
+        "",
+        *table(("key", "meaning"), [(f"`{k}`", m) for k, m in MONTE_CARLO_KEYS]),
         "## --constitutive",
         "",
         "With `--constitutive`, fcm-post also fits the large-scale relation",

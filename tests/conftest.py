@@ -57,6 +57,33 @@ def fcm_run(args, nprocs: int = 1, cwd=None, timeout=300) -> subprocess.Complete
                           timeout=timeout)
 
 
+def section_paths(value, path: str, *, labelled=(), aliases=None, opaque=()) -> set[str]:
+    """The key paths of a summary.json section in docs/fcm-post.md's notation: under a path in
+    ``labelled`` the keys are ``<label>``, ``[]`` marks an element of a list, ``aliases`` names
+    an object by its type as well (``{"x.bins": "<check>"}``: its keys are ``<check>.key``),
+    and below a path in ``opaque`` nothing is walked."""
+    aliases = aliases or {}
+    found: set[str] = set()
+
+    def walk(v, p: str) -> None:
+        found.add(p)
+        if p in aliases:
+            p = aliases[p]
+            found.add(p)
+        if p in opaque:
+            return
+        if isinstance(v, list):
+            for item in v:
+                if isinstance(item, dict):
+                    walk(item, p + "[]")
+        elif isinstance(v, dict):
+            for key, child in v.items():
+                walk(child, f"{p}.<label>" if p in labelled else f"{p}.{key}")
+
+    walk(value, path)
+    return found
+
+
 def assert_jacobian_matches_finite_differences(d) -> None:
     """The assembled Jacobian of discretisation ``d`` against central differences of its
     residual, at a random state with densities in [0.5, 4] (h × loss rate up to 4.5, so that

@@ -39,7 +39,7 @@ def test_a_failed_multigrid_solve_is_redone_with_lu():
     lines = []
     fallback = solve(problem, lat, {"ksp_max_it": "1"}, log=lines.append)
     assert fallback.stats.converged and fallback.stats.direct_fallback == "MUMPS LU"
-    assert any(line.startswith("direct solve: the lattice multigrid failed") for line in lines)
+    assert any(line.startswith("direct solve: the multigrid failed") for line in lines)
     U, U_ref = (lat.owned_array(s.U) for s in (fallback, reference))
     # both solve the same linear system, the multigrid to ksp_rtol 1e-12
     assert np.max(np.abs(U - U_ref)) < 1e-10 * np.max(np.abs(U_ref))

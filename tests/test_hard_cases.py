@@ -115,7 +115,7 @@ def test_strong_loads_under_traction_are_refused_with_a_reason(write_scene, tmp_
     # the coarse trapezoidal path meets a negative state at 15 %: the fine lattice continues
     # it from 10 %, where its own state is already negative
     assert ("continuing the failed solve's loading path from its state at 10 % of the load "
-            "(on the 13 x 21 lattice)") in r.stdout
+            "(on the 21 × 13 lattice)") in r.stdout
     assert "at 10 % of the load (the state a failed solve's loading path left" in r.stdout
 
 
@@ -230,7 +230,7 @@ def test_the_limited_scheme_continues_the_trapezoidal_path(write_scene, tmp_path
     assert r.stdout.count("grid sequencing: solving") == 1   # the limited scheme has none
     limited = r.stdout.split("positive scheme: the trapezoidal rule's solve is not the")[1]
     assert ("continuing the failed solve's loading path from its state at 0.645 % of the load "
-            "(on the 24 x 41 lattice)") in limited
+            "(on the 41 × 24 lattice)") in limited
     assert ("Newton failed at 0.645 % of the load from the path's state: starting from the "
             "background") in limited
 

@@ -172,3 +172,17 @@ def test_large_scale_options_are_checked_on_the_large_scale_solver(tmp_path, wid
     warnings = [line for line in r.stderr.splitlines() if "warning" in line]
     assert warnings == ["fcm-run: warning: -ksp_rtoll is read by no PETSc object of this solve "
                         "(did you mean -ksp_rtol?)"]
+
+
+@pytest.mark.parametrize("where", ["command line", "scene"])
+def test_pc_mg_levels_is_refused_for_the_lattice_multigrid(write_scene, tmp_path, where):
+    """PCMG would rebuild levels the lattice hierarchy has no transfers for (a crash, once):
+    refused before the solve with the option that sets the hierarchy's depth."""
+    scene = write_scene(solver={"pc_mg_levels": 3} if where == "scene" else None)
+    extra = ["-pc_mg_levels", "3"] if where == "command line" else []
+    r = fcm_run([scene, "-o", tmp_path / "m.h5", *extra])
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.splitlines() == [
+        "fcm-run: error: -pc_mg_levels: the lattice multigrid coarsens the lattice itself: set "
+        "its coarsest level's size with -fcm_mg_coarse_nodes instead"]
+    assert "step" not in r.stdout and not list(tmp_path.glob("m*"))

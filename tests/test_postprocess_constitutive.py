@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import section_paths
 from fcm_petsc.chains.geometry import node_coordinates
 from fcm_petsc.largescale import expansion as lsx
 from fcm_petsc.physics import model
@@ -318,25 +319,10 @@ def test_fcm_post_constitutive_writes_table_json_and_figure(tmp_path, capsys):
 def _constitutive_paths(section: dict) -> set[str]:
     """The key paths of summary.json's constitutive section in docs/fcm-post.md's notation."""
     from postprocess.reference import CONSTITUTIVE_OPAQUE
-    found = {"constitutive"}
-
-    def walk(value, path: str) -> None:
-        found.add(path)
-        if path in CONSTITUTIVE_OPAQUE:
-            return
-        if isinstance(value, list) and value and isinstance(value[0], dict):
-            for item in value:
-                walk(item, path + "[]")
-        elif isinstance(value, dict):
-            for key, child in value.items():
-                walk(child, f"<check>.{key}" if path in ("bins", "squares") else
-                     f"{path}.{key}" if path.startswith("<check>") else key)
-
-    for entry in section.values():
-        for key, child in entry.items():
-            found.add(f"constitutive.<label>.{key}")
-            walk(child, key)
-    return found - {"bins", "squares", "figure", "<check>.windows[]"}
+    checks = {f"constitutive.<label>.{kind}": "<check>" for kind in ("bins", "squares")}
+    return section_paths(section, "constitutive", labelled={"constitutive"}, aliases=checks,
+                         opaque=CONSTITUTIVE_OPAQUE) - {"<check>", "<check>.windows[]",
+                                                        "constitutive.<label>"}
 
 
 def _documented_constitutive_paths() -> set[str]:

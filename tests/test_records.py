@@ -67,7 +67,7 @@ def test_written_history_and_solve_index(write_scene, tmp_path):
         assert continuation_steps >= 2
         # the full-load attempt, its MUMPS retry where the multigrid failed (unless Newton
         # was diverging), then continuation
-        retried = "direct solve: the lattice multigrid failed" in positive and \
+        retried = "direct solve: the multigrid failed" in positive and \
             "no second Newton solve at the full load" not in positive
         assert solves.max() + 1 == 1 + retried + continuation_steps
         assert len(history) == g.attrs["newton_iterations"] + solves.max() + 1

@@ -25,7 +25,7 @@ def test_killed_run_leaves_the_old_file_untouched(write_scene, tmp_path, sig):
     proc = subprocess.Popen(cmd, env=dict(os.environ, **MPI_ENV), stdout=subprocess.PIPE,
                             stderr=subprocess.DEVNULL, text=True, start_new_session=True)
     nz, nx = load_scene(scene).domain.shape
-    began = any(f"back on the {nz} x {nx} lattice" in line for line in proc.stdout)
+    began = any(f"back on the {nx} × {nz} lattice" in line for line in proc.stdout)
     assert began and proc.poll() is None, "the run ended before its fine solve began"
     os.killpg(proc.pid, sig)
     proc.stdout.close()

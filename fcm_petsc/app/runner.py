@@ -134,7 +134,8 @@ def run(scene: Scene | str | os.PathLike, output: str | os.PathLike | None = Non
     nz, nx = grid_shape(d.width, d.depth, d.spacing, d.periodic) if large_scale else d.shape
     kind, per_node = ("grid", 2) if large_scale else ("lattice", 6)
     log(f"fcm-petsc {__version__}: {scene.source}: {d.width:g} × {d.depth:g} λ (width × depth) "
-        f"at spacing {d.spacing:g}: {nx} × {nz} nodes (nx × nz) on a {kind}, "
+        f"at spacing {d.spacing:g}: {nx} × {nz} nodes (nx × nz"
+        f"{', a Cartesian grid' if large_scale else ''}), "
         f"{per_node * nz * nx:,} unknowns, {_count(comm.getSize(), 'rank')}")
     cause = ""
     if large_scale:

@@ -52,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 from petsc4py import PETSc
 
+from ..errors import OptionError
 from ..physics.model import NDIR
 from ..solve import events
 from ..solve.matrices import matrix_on_arrays
@@ -257,14 +258,21 @@ class LatticeMultigrid:
                    "rediscretised" if self.rediscretized[l] else "Galerkin RAP")
             w = l > 0 and self.cycles(l) > 1
             visits = f", {self.cycles(l)} visits of level {l - 1}" if w else ""
-            out.append(f"level {l}: {lat.nz} x {lat.nx} nodes, spacing {lat.h:g}, {how}{visits}")
+            out.append(f"level {l}: {lat.nx} × {lat.nz} nodes, spacing {lat.h:g}, {how}{visits}")
         return "\n".join(out)
 
     def configure(self, pc: PETSc.PC) -> None:
         """Give the hierarchy's levels and transfers to a PC of type ``mg`` (before its
         ``setFromOptions``).  The smoothers of the levels :meth:`galerkin_smoother` names read
         their options with the prefix ``mg_galerkin_`` (after the PC's own) instead of
-        ``mg_levels_``."""
+        ``mg_levels_``.  Raises :class:`~fcm_petsc.errors.OptionError` for ``-pc_mg_levels``,
+        which would make PCMG rebuild levels this hierarchy has no transfers for."""
+        db, prefix = PETSc.Options(), pc.getOptionsPrefix() or ""
+        if db.hasName(prefix + "pc_mg_levels"):     # (named as given: a coarse solve's copy)
+            given = "pc_mg_levels" if db.hasName("pc_mg_levels") else prefix + "pc_mg_levels"
+            raise OptionError(f"-{given}: the lattice multigrid coarsens the "
+                              "lattice itself: set its coarsest level's size with "
+                              "-fcm_mg_coarse_nodes instead")
         pc.setMGLevels(self.nlevels)
         for l in range(1, self.nlevels):
             pc.setMGInterpolation(l, self.transfers[l])     # (PCMG transposes as needed)

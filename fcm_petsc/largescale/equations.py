@@ -180,7 +180,7 @@ class DMDAMultigrid:
 
     def describe(self) -> str:
         g = self.grid
-        return f"geometric multigrid on the DMDA: {self.levels} levels from {g.nz} x {g.nx} nodes"
+        return f"geometric multigrid on the DMDA: {self.levels} levels from {g.nx} × {g.nz} nodes"
 
     def keep(self, J: PETSc.Mat) -> None:
         return None

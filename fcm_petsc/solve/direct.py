@@ -55,7 +55,7 @@ def switch_to_direct(ksp: PETSc.KSP, A: PETSc.Mat, why: str,
     pc.setFactorSolverType("mumps")
     pc.setFactorSetUpSolverType()
     pc.getFactorMatrix().setMumpsIcntl(23, limit)
-    log(f"direct solve: {why}: MUMPS LU instead of the lattice multigrid "
+    log(f"direct solve: {why}: MUMPS LU instead of the multigrid "
         f"({limit if limit else 'no'} MB limit per rank)")
     return True
 

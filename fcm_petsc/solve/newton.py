@@ -267,7 +267,7 @@ class NewtonSolver:
         converged = self.attempt(load, X)
         if not converged and self.stats.reason == "DIVERGED_LINEAR_SOLVE" and \
                 self.mg is not None and switch_to_direct(
-                    self.ksp, self.J, "the lattice multigrid failed on a linear solve "
+                    self.ksp, self.J, "the multigrid failed on a linear solve "
                     f"({self._linear_failure()})", self.log, self.config.direct_fallback):
             stats = self.stats
             self.mg, stats.direct_fallback = None, "MUMPS LU"  # the Jacobian no longer feeds it

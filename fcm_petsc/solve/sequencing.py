@@ -89,8 +89,8 @@ def solve_equations(equations: Equations, scene_options: dict[str, str], config:
             if path.load < 1.0:
                 space = path.equations.space
                 log(f"load continuation: continuing the failed solve's loading path from its "
-                    f"state at {100 * path.load:.3g} % of the load (on the {space.nz} x "
-                    f"{space.nx} lattice)")
+                    f"state at {100 * path.load:.3g} % of the load (on the {space.nx} × "
+                    f"{space.nz} lattice)")
             # a grid-sequencing solve's hierarchy: taken over, or closed
             below, path.kept = path.kept, None
         with NewtonSolver(equations, config, log=log, on_step=on_step, below=below) as newton:
@@ -133,7 +133,7 @@ def _grid_sequence(equations: Equations, scene_options: dict[str, str], config: 
     if coarse is None:
         return None
     space = coarse.space
-    log(f"grid sequencing: solving on the {space.nz} x {space.nx} lattice "
+    log(f"grid sequencing: solving on the {space.nx} × {space.nz} lattice "
         f"(spacing {space.h:g}) first")
     try:
         with coarse_options(), events.GRID_SEQUENCING:
@@ -146,7 +146,7 @@ def _grid_sequence(equations: Equations, scene_options: dict[str, str], config: 
         return exc.path_point
     coarser += solution.stats.levels
     fine = equations.space
-    log(f"grid sequencing: back on the {fine.nz} x {fine.nx} lattice")
+    log(f"grid sequencing: back on the {fine.nx} × {fine.nz} lattice")
     return PathPoint(coarse, 1.0, solution.U, kept=solution.kept)
 
 

@@ -53,14 +53,14 @@ def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(sys.argv[1:] if argv is None else list(argv))
     from mpi4py import MPI
 
-    from ..montecarlo.runner import run
+    from ..montecarlo.runner import NoStationaryStateError, run
     comm = MPI.COMM_WORLD
     overrides = {"omega": args.omega, "realisations": args.realisations, "seed": args.seed,
                  "standard_error": args.standard_error}
     try:
         result = run(args.scene, args.output, overwrite=args.overwrite, comm=comm,
                      overrides=overrides)
-    except FcmError as exc:
+    except (FcmError, NoStationaryStateError) as exc:
         if comm.rank == 0:
             sys.stderr.write(f"fcm-mc: error: {exc}\n")
             sys.stderr.flush()

@@ -19,7 +19,7 @@ import numpy as np
 
 from ..chains.numerics import SCHEMES
 from ..chains.problem import Problem
-from ..errors import EXIT_OK, EXIT_UNPHYSICAL, FcmError, SceneError
+from ..errors import EXIT_OK, EXIT_UNPHYSICAL, FcmError, SceneError, one_line
 from ..files import provenance
 from ..files.layout import (MonteCarloAttributes, MonteCarloSeries, RootAttributes,
                             SolverAttributes, SolverSeries)
@@ -53,13 +53,18 @@ MAX_SHORTFALL = 0.01
 TARGET_STEP = 4
 
 
-class MonteCarloInputError(SceneError):
-    """A scene fcm-mc cannot sample as given (exit 2): the message names the fix."""
+#: A scene fcm-mc cannot sample as given (exit 2): the message names the fix.
+MonteCarloInputError = SceneError
 
 
-class NoStationaryStateError(FcmError):
-    """The process has no stationary state (exit 3): its mean grows, or a realisation drifted."""
+class NoStationaryStateError(Exception):
+    """The process has no stationary state (``fcm-mc`` exits 3): its mean grows.  Not an
+    :class:`~fcm_petsc.errors.FcmError`: fcm-run never raises it, and its exit-status table
+    (``python -m fcm_petsc.errors --markdown``) lists fcm-run's errors only."""
     exit_status = EXIT_UNPHYSICAL
+
+    def __init__(self, message: str):
+        super().__init__(one_line(message))
 
 
 @dataclass
@@ -236,7 +241,7 @@ def _check_injections(scene: Scene, proc: Process) -> None:
             "injects: use a load closer to the normal, or the traction surface")
 
 
-def _no_stationary_state(scene: Scene, why: str) -> FcmError:
+def _no_stationary_state(scene: Scene, why: str) -> Exception:
     """Why the mean grows: splitting without a stressed background multiplies chains (no
     stationary state, exit 3); about a stressed background the explicit scheme is unstable at
     this spacing under the load's loss rates (exit 2: a smaller spacing)."""
